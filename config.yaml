@@ -1,0 +1,105 @@
+# nssm workflow configuration. Every key is documented (type, default, meaning) in
+# workflow/schemas/config.schema.yaml; unknown keys and wrong types are errors.
+# Switch from the toy pair to the FAUST dev pairs with:  snakemake --config run=faust_r
+
+run: toy
+results: results
+
+datasets:
+  toy:
+    adapter: toy
+    root: data/toy
+    pairs: data/toy/pairs.txt
+  faust_r:
+    adapter: faust_r
+    root: ../shared/data/faust_r
+    pairs: ../shared/data/faust_r/pairs.txt
+  shrec07:
+    adapter: shrec07
+    root: ../shared/data/shrec07
+    pairs: ../shared/data/shrec07/pairs.txt
+  shrec19:
+    adapter: shrec19
+    root: ../shared/data/shrec19
+    pairs: ../shared/data/shrec19/pairs.txt
+    overrides:
+      # SHREC'19 holds open scans (holes of 32-40 edges) and one shape with a stray component.
+      intake: {close_holes_max_edges: 64, keep_largest_component: true}
+  tosca_noniso:
+    adapter: tosca_noniso
+    root: ../shared/data/tosca_noniso
+    pairs: ../shared/data/tosca_noniso/test_pairs.txt
+
+intake:
+  merge_tolerance: 1.0e-10
+  degenerate_area_tolerance: 1.0e-14
+  close_holes_max_edges: 0
+  keep_largest_component: false
+  fix_orientation: true
+  up_axis: "+Y"
+
+render_views:
+  n_yaw: 20
+  n_roll: 10
+  elevations_deg: []
+  resolution: 448
+  lights: coloured
+  camera_distance: 15.0
+  yfov_deg: 4.5
+
+vit_features:
+  backend: auto
+  onnx_path: models/dinov2_vits14.onnx
+  patch_size: 14
+  match_block: 9
+  align_block: 11
+  saliency_threshold: 0.05
+  embedded_n_eigenpairs: 100
+  embedded_n_descriptors: 64
+
+align:
+  enabled: true
+
+lift_matches:
+  foreground_only: true
+
+cone_selection:
+  n_cones: 3
+  tau: 0.3
+  tau_step: 0.05
+  tau_min: 0.05
+
+cut_slim:
+  slim_iterations: 30
+  slim_soft_p: 1.0e+5
+
+overfit:
+  hidden: 256
+  blocks: 8
+  iterations: 20000
+  batch: 2048
+  lr: 1.0e-4
+  normal_weight: 1.0e-3
+  seam_weight: 0.1
+  seed: 0
+
+distill_map:
+  surface: neural
+  iterations: 5000
+  lr: 1.0e-3
+  weight_matches: 1.0e+4
+  weight_fold: 1.0e+6
+  weight_cones: 1.0e+6
+  weight_seamless: 1.0e+6
+  weight_smooth: 0.1
+  n_domain: 1024
+  n_boundary: 128
+  n_matches: 128
+  outlier_fraction: 0.2
+  outlier_every: 1000
+  seed: 0
+
+evaluate:
+  symmetric: true
+  curve_max: 0.5
+  curve_steps: 101

@@ -1,0 +1,386 @@
+"""Mesh intake: validate, repair what is safe (and record it), normalise; refuse the rest.
+
+:func:`intake_mesh` is the per-shape first step of the pipeline. Every repair is listed in the
+result with a count, and vertex/face index maps back to the input file are kept, so ground-truth
+vertex ids of the datasets stay usable and every result can be mapped back to the user's
+coordinates through ``transform_inverse``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import topology
+from .errors import InputMeshError
+
+log = logging.getLogger(__name__)
+
+_UP_AXES = {
+    "+Y": np.eye(3),
+    "-Y": np.diag([1.0, -1.0, -1.0]),
+    "+Z": np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]),  # z -> y, y -> -z
+    "-Z": np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
+    "+X": np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]),  # x -> y
+    "-X": np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]]),
+}
+
+
+@dataclass
+class IntakeResult:
+    vertices: np.ndarray  # (n,3) float64, normalised
+    faces: np.ndarray  # (m,3) int64
+    input_vertex_index: np.ndarray  # (n,) int64, -1 for vertices added by repairs
+    input_face_index: np.ndarray  # (m,) int64, -1 for faces added by repairs
+    vertex_from_input: np.ndarray  # (n_input,) int64, -1 for removed vertices
+    transform: np.ndarray  # (4,4) input -> normalised
+    scale: float
+    area: float
+    repairs: list[dict] = field(default_factory=list)
+    report_input: dict = field(default_factory=dict)
+    report: dict = field(default_factory=dict)
+
+    @property
+    def C(self) -> float:
+        """sqrt(4/area): scales the mesh to the area of the square [-1,1]^2."""
+        return float(np.sqrt(4.0 / self.area))
+
+
+class _Work:
+    """Mesh under repair, with index maps to the input file kept in step."""
+
+    def __init__(self, V, F):
+        self.V = V
+        self.F = F
+        self.vertex_origin = np.arange(len(V), dtype=np.int64)  # current vertex -> input vertex
+        self.face_origin = np.arange(len(F), dtype=np.int64)
+        self.vertex_from_input = np.arange(len(V), dtype=np.int64)  # input vertex -> current vertex
+        self.repairs: list[dict] = []
+
+    def record(self, repair: str, count: int, detail: str) -> None:
+        self.repairs.append({"repair": repair, "count": int(count), "detail": detail})
+        log.info("repair %s: %s", repair, detail)
+
+    def keep_faces(self, keep: np.ndarray) -> None:
+        self.F = self.F[keep]
+        self.face_origin = self.face_origin[keep]
+
+    def remap_vertices(self, new_index: np.ndarray, n_new: int) -> None:
+        """Apply ``current vertex -> new vertex`` (``-1`` = removed); the new vertex inherits the
+        input origin of the first current vertex mapped to it."""
+        self.F = new_index[self.F]
+        order = np.flatnonzero(new_index >= 0)
+        origin = np.full(n_new, -1, dtype=np.int64)
+        # reversed so that the first (lowest) current vertex wins for merged groups
+        origin[new_index[order[::-1]]] = self.vertex_origin[order[::-1]]
+        V_new = np.zeros((n_new, 3))
+        V_new[new_index[order[::-1]]] = self.V[order[::-1]]
+        self.V, self.vertex_origin = V_new, origin
+        valid = self.vertex_from_input >= 0
+        self.vertex_from_input[valid] = new_index[self.vertex_from_input[valid]]
+
+
+def intake_mesh(V, F, path, params: dict) -> IntakeResult:
+    """Validate, repair and normalise one mesh.
+
+    ``V (n,3) float64``, ``F (m,3) int64`` as read from ``path`` (used in messages only).
+    ``params`` is the resolved ``intake`` config section. Raises :class:`InputMeshError`.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    work = _Work(V.copy(), F.copy())
+    finite = np.isfinite(V).all(axis=1)
+    report_input = {"n_vertices": int(len(V)), "n_faces": int(len(F)), "n_nonfinite_vertices": int((~finite).sum())}
+
+    used = np.zeros(len(V), dtype=bool)
+    used[F.ravel()] = True
+    bad = np.flatnonzero(~finite & used)
+    if len(bad):
+        raise InputMeshError(
+            path,
+            f"{len(bad)} vertices used by faces have NaN or infinite coordinates (first: vertex {bad[0]})",
+            "fix or re-export the mesh; such vertices cannot be repaired safely",
+        )
+    report_input.update(topology.mesh_report(np.where(finite[:, None], V, 0.0), F))
+
+    _remove_unreferenced(work, "unreferenced or non-finite vertices")
+    diag = float(np.linalg.norm(work.V.max(0) - work.V.min(0)))
+    if diag == 0.0:
+        raise InputMeshError(path, "all vertices coincide", "the mesh is degenerate")
+    _merge_duplicate_vertices(work, params["merge_tolerance"] * diag)
+    _drop_degenerate_faces(work, params["degenerate_area_tolerance"] * diag**2)
+    _drop_duplicate_faces(work)
+    _remove_unreferenced(work, "vertices left unused by dropped faces")
+    _components(work, path, params["keep_largest_component"])
+    _check_manifold(work, path)
+    # Orientation first: hole filling orients new faces from their neighbours.
+    _consistent_orientation(work, path, params["fix_orientation"])
+    _close_holes(work, path, params["close_holes_max_edges"])
+    _outward(work, path, params["fix_orientation"])
+
+    report = topology.mesh_report(work.V, work.F)
+    if report["genus"] != 0:
+        raise InputMeshError(
+            path,
+            f"the mesh has genus {report['genus']}, but nssm maps genus-0 surfaces only",
+            "use a genus-0 mesh (close handles, e.g. by remeshing a filled version)",
+        )
+    if report["n_degenerate_faces"]:
+        raise InputMeshError(path, "degenerate faces remain after repair", "remesh the input")
+
+    # Normalise: rotate the given up axis onto +Y, centre the bounding box, longest side 1.
+    R = _UP_AXES[params["up_axis"]]
+    rotated = work.V @ R.T
+    lo, hi = rotated.min(0), rotated.max(0)
+    centre = 0.5 * (lo + hi)
+    scale = 1.0 / float((hi - lo).max())
+    Vn = scale * (rotated - centre)
+    transform = np.eye(4)
+    transform[:3, :3] = scale * R
+    transform[:3, 3] = -scale * centre
+    area = topology.surface_area(Vn, work.F)
+    return IntakeResult(
+        vertices=Vn,
+        faces=work.F,
+        input_vertex_index=work.vertex_origin,
+        input_face_index=work.face_origin,
+        vertex_from_input=work.vertex_from_input,
+        transform=transform,
+        scale=scale,
+        area=area,
+        repairs=work.repairs,
+        report_input=report_input,
+        report=report,
+    )
+
+
+def _remove_unreferenced(work: _Work, why: str) -> None:
+    used = np.zeros(len(work.V), dtype=bool)
+    used[work.F.ravel()] = True
+    n_unused = int((~used).sum())
+    if n_unused:
+        new_index = np.full(len(work.V), -1, dtype=np.int64)
+        new_index[used] = np.arange(used.sum())
+        work.remap_vertices(new_index, int(used.sum()))
+        work.record("remove_vertices", n_unused, f"removed {n_unused} {why}")
+
+
+def _merge_duplicate_vertices(work: _Work, tolerance: float) -> None:
+    if tolerance > 0:
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+        from scipy.spatial import cKDTree
+
+        pairs = cKDTree(work.V).query_pairs(tolerance, output_type="ndarray")
+        n = len(work.V)
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)) if len(pairs) else None
+        labels = connected_components(graph, directed=False)[1] if graph is not None else np.arange(n)
+    else:
+        labels = np.unique(work.V, axis=0, return_inverse=True)[1].ravel()
+    # Renumber groups in order of their first vertex, so vertex order is stable.
+    _, first, inverse = np.unique(labels, return_index=True, return_inverse=True)
+    order = np.argsort(np.argsort(first))
+    new_index = order[inverse.ravel()].astype(np.int64)
+    n_new = len(first)
+    if n_new < len(work.V):
+        merged = len(work.V) - n_new
+        work.remap_vertices(new_index, n_new)
+        work.record("merge_vertices", merged, f"merged {merged} duplicate vertices (tolerance {tolerance:.3g})")
+
+
+def _drop_degenerate_faces(work: _Work, area_tolerance: float) -> None:
+    bad = topology.degenerate_faces(work.V, work.F, area_tolerance)
+    if bad.any():
+        work.keep_faces(~bad)
+        work.record("drop_degenerate_faces", bad.sum(), f"dropped {int(bad.sum())} degenerate faces")
+
+
+def _drop_duplicate_faces(work: _Work) -> None:
+    duplicate = topology.duplicate_faces(work.F)
+    if duplicate.any():
+        key = np.sort(work.F, axis=1)
+        # A triangle present twice with opposite orientations is a zero-volume membrane, not a
+        # repeated face; keeping either copy would be a guess, so both go and the hole check follows.
+        groups = {}
+        for i, k in enumerate(map(tuple, key)):
+            groups.setdefault(k, []).append(i)
+        keep = np.ones(len(work.F), dtype=bool)
+        n_opposite = 0
+        for members in groups.values():
+            if len(members) < 2:
+                continue
+            orient = [_orientation_sign(work.F[i]) for i in members]
+            if len(set(orient)) > 1:
+                keep[members] = False
+                n_opposite += 1
+            else:
+                keep[members[1:]] = False
+        work.keep_faces(keep)
+        detail = f"dropped {int((~keep).sum())} duplicate faces"
+        if n_opposite:
+            detail += f" ({n_opposite} triangles appeared with both orientations; all their copies were dropped)"
+        work.record("drop_duplicate_faces", (~keep).sum(), detail)
+
+
+def _orientation_sign(face) -> int:
+    """+1 / -1 for the cyclic order of a triangle's vertex ids (even / odd permutation of sorted)."""
+    a, b, c = face
+    return 1 if (a < b < c) or (b < c < a) or (c < a < b) else -1
+
+
+def _components(work: _Work, path, keep_largest: bool) -> None:
+    n_comp, labels = topology.vertex_components(len(work.V), work.F)
+    if n_comp <= 1:
+        return
+    face_label = labels[work.F[:, 0]]
+    areas = topology.face_areas(work.V, work.F)
+    comp_area = np.bincount(face_label, weights=areas, minlength=n_comp)
+    if not keep_largest:
+        raise InputMeshError(
+            path,
+            f"the mesh has {n_comp} connected components (face counts {sorted(np.bincount(face_label).tolist(), reverse=True)})",
+            "set intake.keep_largest_component: true to keep the largest, or split the file",
+        )
+    largest = int(np.argmax(comp_area))
+    keep = face_label == largest
+    work.keep_faces(keep)
+    dropped = n_comp - 1
+    _remove_unreferenced(work, "vertices of dropped components")
+    work.record(
+        "keep_largest_component",
+        dropped,
+        f"kept the largest of {n_comp} components ({comp_area[largest] / comp_area.sum():.1%} of the area), "
+        f"dropped {int((~keep).sum())} faces",
+    )
+
+
+def _check_manifold(work: _Work, path) -> None:
+    edges, counts = topology.undirected_edges(work.F)
+    n_bad = int((counts > 2).sum())
+    if n_bad:
+        e = edges[counts > 2][0]
+        raise InputMeshError(
+            path,
+            f"the mesh is not edge-manifold: {n_bad} edges are shared by more than two faces (first: {e[0]}-{e[1]})",
+            "repair it first (MeshLab/pymeshlab: meshing_repair_non_manifold_edges), then check the result",
+        )
+    bad_vertices = topology.non_manifold_vertices(len(work.V), work.F)
+    if len(bad_vertices):
+        raise InputMeshError(
+            path,
+            f"the mesh has {len(bad_vertices)} non-manifold vertices (first: {bad_vertices[0]}), where surface sheets touch",
+            "repair it first (MeshLab/pymeshlab: meshing_repair_non_manifold_vertices)",
+        )
+
+
+def _close_holes(work: _Work, path, max_edges: int) -> None:
+    loops = topology.boundary_loops(work.F)
+    if not loops:
+        return
+    sizes = sorted((len(loop) for loop in loops), reverse=True)
+    if max_edges <= 0 or sizes[0] > max_edges:
+        what = f"the mesh is open: {len(loops)} holes with {sizes} boundary edges"
+        hint = (
+            f"set intake.close_holes_max_edges >= {sizes[0]} to fill them (recorded as a repair), or close them yourself"
+            if max_edges <= 0
+            else f"the largest exceeds intake.close_holes_max_edges = {max_edges}; raise it or close the holes yourself"
+        )
+        raise InputMeshError(path, what, hint)
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=work.V, face_matrix=work.F.astype(np.int32)))
+    n_faces = len(work.F)
+    ms.meshing_close_holes(maxholesize=int(max_edges) + 1, newfaceselected=False, selfintersection=False)
+    mesh = ms.current_mesh()
+    V2 = np.asarray(mesh.vertex_matrix(), dtype=np.float64)
+    F2 = np.asarray(mesh.face_matrix(), dtype=np.int64)
+    # pymeshlab keeps existing vertices and faces in order and appends the new faces; check it,
+    # because the index maps rely on it.
+    if len(V2) != len(work.V) or not np.array_equal(F2[:n_faces], work.F) or not np.allclose(V2, work.V):
+        raise InputMeshError(path, "hole filling changed existing vertices or faces", "close the holes yourself")
+    added = len(F2) - n_faces
+    work.F = F2
+    work.face_origin = np.concatenate([work.face_origin, np.full(added, -1, dtype=np.int64)])
+    remaining = topology.boundary_loops(work.F)
+    if remaining:
+        raise InputMeshError(
+            path, f"{len(remaining)} holes remain open after hole filling", "close the holes yourself (e.g. MeshLab)"
+        )
+    work.record("close_holes", len(loops), f"closed {len(loops)} holes with {sizes} boundary edges by adding {added} faces")
+
+
+def _consistent_orientation(work: _Work, path, fix: bool) -> None:
+    conflicts = topology.inconsistent_orientation_edges(work.F)
+    if conflicts:
+        if not fix:
+            raise InputMeshError(
+                path,
+                f"face orientation is inconsistent ({conflicts} directed edges are used twice)",
+                "set intake.fix_orientation: true, or re-orient the faces (MeshLab: Re-Orient all faces coherently)",
+            )
+        import trimesh
+
+        mesh = trimesh.Trimesh(work.V, work.F, process=False)
+        trimesh.repair.fix_winding(mesh)
+        F2 = np.asarray(mesh.faces, dtype=np.int64)
+        flipped = int((~np.all(F2 == work.F, axis=1)).sum())
+        work.F = F2
+        if topology.inconsistent_orientation_edges(work.F):
+            raise InputMeshError(path, "face orientation could not be made consistent (non-orientable?)", "check the mesh")
+        work.record("fix_orientation", flipped, f"re-oriented {flipped} faces to make the orientation consistent")
+
+
+def _outward(work: _Work, path, fix: bool) -> None:
+    volume = topology.signed_volume(work.V, work.F)
+    if volume < 0:
+        if not fix:
+            raise InputMeshError(path, "faces are oriented inwards (negative volume)", "set intake.fix_orientation: true")
+        work.F = work.F[:, [0, 2, 1]]
+        work.record("flip_inward", len(work.F), "flipped all faces so normals point outwards")
+
+
+def run_intake(mesh_path, out_path, params: dict, code_fingerprint: str = "") -> IntakeResult:
+    """Read ``mesh_path``, run :func:`intake_mesh`, write the ``intake`` artifact to ``out_path``."""
+    import json
+
+    from .artifact import StageClock, file_sha256, write_artifact
+    from .meshio import read_mesh
+
+    clock = StageClock()
+    V, F = read_mesh(mesh_path)
+    result = intake_mesh(V, F, mesh_path, params)
+    write_artifact(
+        out_path,
+        "intake",
+        {
+            "vertices": result.vertices,
+            "faces": result.faces,
+            "input_vertex_index": result.input_vertex_index,
+            "input_face_index": result.input_face_index,
+            "vertex_from_input": result.vertex_from_input,
+            "transform": result.transform,
+            "transform_inverse": np.linalg.inv(result.transform),
+        },
+        params=params,
+        inputs={"mesh": mesh_path},
+        attrs={
+            "source_path": str(mesh_path),
+            "source_sha256": file_sha256(mesh_path),
+            "area": result.area,
+            "C": result.C,
+            "scale": result.scale,
+            "repairs_json": json.dumps(result.repairs),
+            "report_input_json": json.dumps(result.report_input),
+            "report_json": json.dumps(result.report),
+        },
+        code_fingerprint=code_fingerprint,
+        clock=clock,
+    )
+    log.info(
+        "%s: %d vertices, %d faces, %d repairs, area %.4f -> %s",
+        mesh_path, len(result.vertices), len(result.faces), len(result.repairs), result.area, out_path,
+    )
+    return result

@@ -1,0 +1,150 @@
+"""The artifact contract: atomic writes, provenance, and a reader that refuses anything doubtful."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from nssm import artifact, layouts
+from nssm.artifact import StageClock, read_artifact, write_artifact
+from nssm.errors import ArtifactError
+
+from conftest import REPO, icosphere
+
+
+def intake_arrays(n_faces_extra=0):
+    V, F = icosphere(1)
+    return {
+        "vertices": V,
+        "faces": F,
+        "input_vertex_index": np.arange(len(V)),
+        "input_face_index": np.arange(len(F)),
+        "vertex_from_input": np.arange(len(V)),
+        "transform": np.eye(4),
+        "transform_inverse": np.eye(4),
+    }
+
+
+def write(path, **kwargs):
+    return write_artifact(path, "intake", intake_arrays(), params={"a": 1}, **kwargs)
+
+
+def test_round_trip_with_provenance(tmp_path):
+    source = tmp_path / "input.txt"
+    source.write_text("mesh")
+    path = write(tmp_path / "a.h5", inputs={"mesh": source}, seed=7, code_fingerprint="f00", clock=StageClock())
+    art = read_artifact(path, "intake")
+    assert np.array_equal(art["faces"], intake_arrays()["faces"])
+    assert art.params == {"a": 1}
+    assert art.inputs["mesh"]["sha256"] == artifact.file_sha256(source)
+    assert art.attrs["seed"] == 7 and art.attrs["code_fingerprint"] == "f00"
+    assert art.attrs["wall_seconds"] >= 0 and art.attrs["peak_rss_mb"] > 10
+    assert not list(tmp_path.glob(".*tmp*"))
+
+
+def test_layout_is_enforced_on_write(tmp_path):
+    arrays = intake_arrays()
+    arrays["faces"] = arrays["faces"].astype(np.int32)
+    with pytest.raises(ArtifactError, match="'faces'.*dtype int32, layout says int64"):
+        write_artifact(tmp_path / "a.h5", "intake", arrays, params={})
+    arrays = intake_arrays()
+    arrays["input_vertex_index"] = arrays["input_vertex_index"][:-1]
+    with pytest.raises(ArtifactError, match="dimension 'n'"):
+        write_artifact(tmp_path / "a.h5", "intake", arrays, params={})
+    arrays = intake_arrays()
+    del arrays["transform"]
+    with pytest.raises(ArtifactError, match="must write datasets \\['transform'\\]"):
+        write_artifact(tmp_path / "a.h5", "intake", arrays, params={})
+    assert not list(tmp_path.iterdir())
+
+
+def test_foreign_older_truncated_and_incomplete_files_are_refused(tmp_path):
+    path = write(tmp_path / "a.h5")
+    with pytest.raises(ArtifactError, match="expected an artifact of stage 'cut-slim'.*written by 'intake'"):
+        read_artifact(path, "cut-slim")
+
+    foreign = tmp_path / "foreign.h5"
+    with h5py.File(foreign, "w") as h5:
+        h5["x"] = np.zeros(3)
+        h5.attrs["nssm_complete"] = True
+    with pytest.raises(ArtifactError, match="not nssm"):
+        read_artifact(foreign, "intake")
+
+    older = tmp_path / "older.h5"
+    write(older)
+    with h5py.File(older, "a") as h5:
+        h5.attrs["nssm_layout_version"] = layouts.LAYOUT_VERSION - 1
+    with pytest.raises(ArtifactError, match="layout version 0 but this nssm reads version 1"):
+        read_artifact(older, "intake")
+
+    truncated = tmp_path / "truncated.h5"
+    data = path.read_bytes()
+    truncated.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ArtifactError, match="truncated"):
+        read_artifact(truncated, "intake")
+
+    incomplete = tmp_path / "incomplete.h5"
+    write(incomplete)
+    with h5py.File(incomplete, "a") as h5:
+        del h5.attrs["nssm_complete"]
+    with pytest.raises(ArtifactError, match="incomplete"):
+        read_artifact(incomplete, "intake")
+
+    with pytest.raises(ArtifactError, match="does not exist -- run stage 'intake' first"):
+        read_artifact(tmp_path / "missing.h5", "intake")
+
+
+def test_crash_during_write_leaves_previous_artifact(tmp_path, monkeypatch):
+    path = write(tmp_path / "a.h5")
+    before = path.read_bytes()
+
+    class Exploding(StageClock):
+        def seconds(self):
+            raise RuntimeError("simulated crash in the middle of writing")
+
+    with pytest.raises(RuntimeError):
+        write(path, clock=Exploding())
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["a.h5"]
+
+
+def test_sigkill_during_write_leaves_nothing_that_reads_as_complete(tmp_path):
+    # A real process is killed between writing the datasets and marking the file complete.
+    target = tmp_path / "killed.h5"
+    script = textwrap.dedent(
+        f"""
+        import sys, time
+        sys.path.insert(0, {str(REPO)!r}); sys.path.insert(0, {str(REPO / 'tests')!r})
+        from nssm.artifact import StageClock, write_artifact
+        from test_artifact import intake_arrays
+        class Slow(StageClock):
+            def seconds(self):
+                time.sleep(60)
+                return 0.0
+        write_artifact({str(target)!r}, "intake", intake_arrays(), params={{}}, clock=Slow())
+        """
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script])
+    deadline = time.time() + 60
+    while not list(tmp_path.glob(".killed.h5.tmp-*")) and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not target.exists()
+    leftovers = list(tmp_path.glob(".killed.h5.tmp-*"))
+    assert leftovers, "the temporary file should be what the killed process left"
+    with pytest.raises(ArtifactError):
+        read_artifact(leftovers[0], "intake")
+
+
+def test_docs_table_matches_layouts():
+    assert (REPO / "docs" / "artifacts.md").read_text() == layouts.markdown(), (
+        "docs/artifacts.md is stale: run `python -m nssm.layouts > docs/artifacts.md`"
+    )

@@ -1,0 +1,156 @@
+"""The Snakemake DAG: job lists, schema rejection, the rerun rules, and a smoke run on the toy pair."""
+
+import re
+import shutil
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import yaml
+
+from nssm.artifact import read_artifact
+from nssm.meshio import write_off
+
+from conftest import REPO, icosphere
+
+PER_SHAPE = {"intake", "render_views", "vit_features"}
+PER_PAIR = {"align", "lift_matches", "cone_selection", "overfit_fA", "overfit_fB", "distill_map", "evaluate"}
+
+
+def snakemake(*args, cwd=REPO, check=True):
+    proc = subprocess.run(
+        [sys.executable, "-m", "snakemake", "--cores", "2", *args], cwd=cwd, capture_output=True, text=True
+    )
+    if check and proc.returncode != 0:
+        raise AssertionError(f"snakemake {' '.join(args)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
+    return proc
+
+
+def planned_jobs(*args, cwd=REPO) -> dict:
+    """rule -> count from a dry run's job table (empty when there is nothing to do)."""
+    out = snakemake("-n", *args, cwd=cwd)
+    text = out.stdout + out.stderr
+    if "Nothing to be done" in text:
+        return {}
+    table = text.split("Job stats:", 1)[1]
+    return {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\w+)\s+(\d+)$", table, re.M) if m.group(1) != "total"}
+
+
+def test_dry_run_lists_every_job_of_the_toy_pair():
+    jobs = planned_jobs("all")
+    assert {k: jobs[k] for k in PER_SHAPE} == {k: 2 for k in PER_SHAPE}
+    assert {k: jobs[k] for k in PER_PAIR} == {k: 1 for k in PER_PAIR}
+    assert jobs["cut_slim"] == 2
+
+
+def test_dry_run_of_the_faust_dev_pairs_has_per_shape_jobs_once_per_shape(shared_data):
+    jobs = planned_jobs("--config", "run=faust_r")
+    assert {k: jobs[k] for k in PER_SHAPE} == {k: 50 for k in PER_SHAPE}
+    assert {k: jobs[k] for k in PER_PAIR} == {k: 97 for k in PER_PAIR}
+    assert jobs["cut_slim"] == 194
+
+
+def test_bad_config_stops_the_workflow_by_key_name():
+    out = snakemake("-n", "--config", "cut_slim={slim_iters: 3}", check=False)
+    assert out.returncode != 0
+    text = out.stdout + out.stderr
+    assert "config key 'cut_slim'" in text and "'slim_iters' was unexpected" in text
+
+
+FAKE_STAGE = textwrap.dedent(
+    """
+    # Test double for a stage: records its arguments in its output. Used only to exercise the DAG.
+    import json, sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    {extra_import}
+    args = sys.argv[1:]
+    Path(args[args.index("--out") + 1]).write_text(json.dumps(args))
+    """
+)
+
+
+@pytest.fixture(scope="module")
+def fake_workflow(tmp_path_factory):
+    """A copy of the workflow whose stages after intake are test doubles, on two small spheres."""
+    root = tmp_path_factory.mktemp("wf")
+    for name in ("Snakefile", "workflow", "nssm"):
+        src = REPO / name
+        (shutil.copytree if src.is_dir() else shutil.copy)(src, root / name)
+    (root / "stages").mkdir()
+    shutil.copy(REPO / "stages" / "intake.py", root / "stages" / "intake.py")
+    (root / "nssm" / "cut_helper_for_test.py").write_text("VALUE = 1\n")
+    for script in (REPO / "stages").glob("*.py"):
+        if script.name == "intake.py":
+            continue
+        extra = "import nssm.cut_helper_for_test" if script.name == "cut-slim.py" else ""
+        (root / "stages" / script.name).write_text(FAKE_STAGE.format(extra_import=extra))
+    meshes = root / "meshes"
+    meshes.mkdir()
+    for name, sub in (("s1", 1), ("s2", 2)):
+        write_off(meshes / f"{name}.off", *icosphere(sub))
+    (meshes / "pairs.txt").write_text("s1\ts2\n")
+    (meshes / "s1_to_s2.gt.txt").write_text("# ground truth placeholder read by no fake\n")
+    config = yaml.safe_load((REPO / "config.yaml").read_text())
+    config["datasets"] = {"toy": {"adapter": "toy", "root": "meshes", "pairs": "meshes/pairs.txt"}}
+    (root / "config.yaml").write_text(yaml.safe_dump(config))
+    snakemake("demo", cwd=root)
+    return root
+
+
+def test_nothing_reruns_without_a_change(fake_workflow):
+    assert planned_jobs("demo", cwd=fake_workflow) == {}
+    art = read_artifact(fake_workflow / "results/toy/shapes/s1/intake.h5", "intake")
+    assert len(art["faces"]) == 80
+
+
+def test_cut_slim_parameter_reruns_only_cut_slim_and_downstream(fake_workflow):
+    jobs = planned_jobs("demo", "--config", "cut_slim={slim_iterations: 7}", cwd=fake_workflow)
+    assert set(jobs) == {"cut_slim", "overfit_fA", "overfit_fB", "distill_map", "evaluate", "demo"}
+    assert jobs["cut_slim"] == 2
+
+
+def test_intake_parameter_reruns_everything(fake_workflow):
+    jobs = planned_jobs("demo", "--config", "intake={close_holes_max_edges: 3}", cwd=fake_workflow)
+    assert PER_SHAPE | PER_PAIR | {"cut_slim"} <= set(jobs)
+
+
+def test_library_change_reruns_the_stages_that_import_it(fake_workflow):
+    helper = fake_workflow / "nssm" / "cut_helper_for_test.py"
+    original = helper.read_text()
+    helper.write_text(original + "VALUE = 2\n")
+    try:
+        jobs = planned_jobs("demo", cwd=fake_workflow)
+        assert set(jobs) == {"cut_slim", "overfit_fA", "overfit_fB", "distill_map", "evaluate", "demo"}
+    finally:
+        helper.write_text(original)
+    meshio = fake_workflow / "nssm" / "meshio.py"
+    original = meshio.read_text()
+    meshio.write_text(original + "\n# a change intake must see\n")
+    try:
+        jobs = planned_jobs("demo", cwd=fake_workflow)
+        assert jobs["intake"] == 2 and PER_PAIR <= set(jobs)
+    finally:
+        meshio.write_text(original)
+    assert planned_jobs("demo", cwd=fake_workflow) == {}
+
+
+def test_smoke_run_on_the_toy_pair(tmp_path):
+    """The real stages on the bundled toy pair, as far as they are implemented.
+
+    Intake must succeed for both shapes; the next stage has not landed yet and must fail loudly,
+    leaving no artifact. Update this test as stages land, until the whole DAG runs.
+    """
+    out = snakemake(
+        "-s", str(REPO / "Snakefile"), "--configfile", str(REPO / "config.yaml"), "--directory", str(tmp_path),
+        "demo", "--keep-going", check=False,
+    )
+    for shape in ("creature_A", "creature_B"):
+        art = read_artifact(tmp_path / f"results/toy/shapes/{shape}/intake.h5", "intake")
+        assert art.attrs["area"] > 0 and np.isclose(np.ptp(art["vertices"], axis=0).max(), 1.0)
+        assert not (tmp_path / f"results/toy/shapes/{shape}/render-views.h5").exists()
+        log = (tmp_path / f"results/toy/logs/shapes/{shape}/render-views.log").read_text()
+        assert "stage render-views is not implemented yet" in log
+    assert out.returncode != 0

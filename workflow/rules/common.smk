@@ -1,0 +1,129 @@
+# The only place with Python helpers: config validation, the pair/shape manifest, wildcard
+# constraints, input functions and target lists. The rules themselves stay declarative.
+
+import sys
+from pathlib import Path
+
+REPO = Path(workflow.main_snakefile).resolve().parent
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from snakemake.exceptions import WorkflowError
+
+from nssm.config import run_datasets, stage_params, to_flags, validate_config
+from nssm.datasets import adapter, read_pairs
+from nssm.errors import NssmError
+from nssm.provenance import code_fingerprint
+
+try:
+    _resolved = validate_config(dict(config))
+except NssmError as _exc:
+    raise WorkflowError(str(_exc))
+config.clear()
+config.update(_resolved)
+
+PYTHON = sys.executable
+STAGES = REPO / "stages"
+RES = config["results"]
+SHAPE_DIR = RES + "/{dataset}/shapes/{shape}"
+PAIR_DIR = RES + "/{dataset}/pairs/{src}/{tgt}"
+LOGS = RES + "/{dataset}/logs"
+
+
+def _repo_path(path):
+    path = Path(path)
+    return path if path.is_absolute() else REPO / path
+
+
+def _manifest():
+    """dataset -> (pairs, shapes) for every dataset named by `run` and the toy dataset."""
+    names = set(run_datasets(config))
+    if "toy" in config["datasets"]:
+        names.add("toy")
+    manifest = {}
+    for name in sorted(names):
+        entry = config["datasets"][name]
+        try:
+            pairs = read_pairs(_repo_path(entry["pairs"]), entry["limit"])
+        except NssmError as exc:
+            raise WorkflowError(f"dataset '{name}': {exc}")
+        shapes = sorted({shape for pair in pairs for shape in pair})
+        manifest[name] = (pairs, shapes)
+    return manifest
+
+
+MANIFEST = _manifest()
+
+
+wildcard_constraints:
+    dataset="|".join(MANIFEST) or "none",
+    shape="[^/]+",
+    src="[^/]+",
+    tgt="[^/]+",
+    side="A|B",
+
+
+def stage_script(stage):
+    return str(STAGES / f"{stage}.py")
+
+
+def code(stage):
+    """Hash of the stage script and the library modules it imports: a param, so edits rerun it."""
+    return code_fingerprint(stage_script(stage))
+
+
+def flags(section):
+    """The stage section's resolved parameters as CLI flags, per dataset (overrides applied)."""
+    return lambda wildcards: to_flags(stage_params(config, section, wildcards.dataset))
+
+
+def dataset_root(dataset):
+    return _repo_path(config["datasets"][dataset]["root"])
+
+
+def get_mesh(wildcards):
+    entry = config["datasets"][wildcards.dataset]
+    return str(adapter(entry["adapter"]).mesh_path(dataset_root(wildcards.dataset), wildcards.shape))
+
+
+def shape_file(stage, which):
+    """Input function: the per-shape artifact of the pair's source ('src') or target ('tgt')."""
+
+    def get(wildcards):
+        shape = getattr(wildcards, which)
+        return f"{RES}/{wildcards.dataset}/shapes/{shape}/{stage}.h5"
+
+    return get
+
+
+def side_shape_file(stage):
+    """Input function for per-side rules: side A is the pair's source, side B its target."""
+
+    def get(wildcards):
+        shape = wildcards.src if wildcards.side == "A" else wildcards.tgt
+        return f"{RES}/{wildcards.dataset}/shapes/{shape}/{stage}.h5"
+
+    return get
+
+
+def get_ground_truth(wildcards):
+    entry = config["datasets"][wildcards.dataset]
+    paths = adapter(entry["adapter"]).ground_truth_paths(dataset_root(wildcards.dataset), wildcards.src, wildcards.tgt)
+    return [str(p) for p in paths]
+
+
+def pair_outputs(dataset, stage):
+    if dataset not in MANIFEST:
+        raise WorkflowError(f"dataset '{dataset}' is not configured")
+    pairs = MANIFEST[dataset][0]
+    return [f"{RES}/{dataset}/pairs/{src}/{tgt}/{stage}.h5" for src, tgt in pairs]
+
+
+def all_pair_outputs(stage):
+    return [path for name in run_datasets(config) for path in pair_outputs(name, stage)]
+
+
+def all_shape_outputs(stage):
+    return [
+        f"{RES}/{name}/shapes/{shape}/{stage}.h5" for name in run_datasets(config) for shape in MANIFEST[name][1]
+    ]

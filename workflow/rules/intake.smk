@@ -1,0 +1,16 @@
+rule intake:
+    input:
+        mesh=get_mesh,
+    output:
+        artifact=SHAPE_DIR + "/intake.h5",
+    params:
+        flags=flags("intake"),
+        code=code("intake"),
+        script=stage_script("intake"),
+    log:
+        LOGS + "/shapes/{shape}/intake.log",
+    benchmark:
+        RES + "/{dataset}/benchmarks/shapes/{shape}/intake.tsv"
+    threads: 1
+    shell:
+        "{PYTHON} {params.script} --mesh {input.mesh} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"

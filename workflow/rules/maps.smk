@@ -1,0 +1,62 @@
+# Neural surfaces of both sides, then the distilled seamless map.
+
+
+rule overfit_fA:
+    input:
+        cut=PAIR_DIR + "/cut-slim-A.h5",
+    output:
+        artifact=PAIR_DIR + "/overfit-fA.h5",
+    params:
+        flags=flags("overfit"),
+        code=code("overfit-fA"),
+        script=stage_script("overfit-fA"),
+    log:
+        LOGS + "/pairs/{src}/{tgt}/overfit-fA.log",
+    benchmark:
+        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/overfit-fA.tsv"
+    threads: 2
+    shell:
+        "{PYTHON} {params.script} --cut {input.cut} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+
+
+rule overfit_fB:
+    input:
+        cut=PAIR_DIR + "/cut-slim-B.h5",
+    output:
+        artifact=PAIR_DIR + "/overfit-fB.h5",
+    params:
+        flags=flags("overfit"),
+        code=code("overfit-fB"),
+        script=stage_script("overfit-fB"),
+    log:
+        LOGS + "/pairs/{src}/{tgt}/overfit-fB.log",
+    benchmark:
+        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/overfit-fB.tsv"
+    threads: 2
+    shell:
+        "{PYTHON} {params.script} --cut {input.cut} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+
+
+rule distill_map:
+    input:
+        cut_a=PAIR_DIR + "/cut-slim-A.h5",
+        cut_b=PAIR_DIR + "/cut-slim-B.h5",
+        surface_a=rules.overfit_fA.output.artifact,
+        surface_b=rules.overfit_fB.output.artifact,
+        matches=rules.lift_matches.output.artifact,
+        cones=rules.cone_selection.output.artifact,
+    output:
+        artifact=PAIR_DIR + "/distill-map.h5",
+    params:
+        flags=flags("distill_map"),
+        code=code("distill-map"),
+        script=stage_script("distill-map"),
+    log:
+        LOGS + "/pairs/{src}/{tgt}/distill-map.log",
+    benchmark:
+        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/distill-map.tsv"
+    threads: 2
+    shell:
+        "{PYTHON} {params.script} --cut-a {input.cut_a} --cut-b {input.cut_b} --surface-a {input.surface_a}"
+        " --surface-b {input.surface_b} --matches {input.matches} --cones {input.cones}"
+        " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"

@@ -1,0 +1,84 @@
+# Per-shape renders and features (computed once per shape for a whole batch; alignment only
+# shifts view indices on the shared yaw grid), then the per-pair alignment and fuzzy matches.
+
+
+rule render_views:
+    input:
+        intake=SHAPE_DIR + "/intake.h5",
+    output:
+        artifact=SHAPE_DIR + "/render-views.h5",
+    params:
+        flags=flags("render_views"),
+        code=code("render-views"),
+        script=stage_script("render-views"),
+    log:
+        LOGS + "/shapes/{shape}/render-views.log",
+    benchmark:
+        RES + "/{dataset}/benchmarks/shapes/{shape}/render-views.tsv"
+    threads: 1
+    shell:
+        "{PYTHON} {params.script} --intake {input.intake} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+
+
+rule vit_features:
+    input:
+        views=SHAPE_DIR + "/render-views.h5",
+        intake=SHAPE_DIR + "/intake.h5",
+    output:
+        artifact=SHAPE_DIR + "/vit-features.h5",
+    params:
+        flags=flags("vit_features"),
+        code=code("vit-features"),
+        script=stage_script("vit-features"),
+    log:
+        LOGS + "/shapes/{shape}/vit-features.log",
+    benchmark:
+        RES + "/{dataset}/benchmarks/shapes/{shape}/vit-features.tsv"
+    threads: 2
+    shell:
+        "{PYTHON} {params.script} --views {input.views} --intake {input.intake} --out {output.artifact}"
+        " {params.flags} --threads {threads} > {log} 2>&1"
+
+
+rule align:
+    input:
+        features_a=shape_file("vit-features", "src"),
+        features_b=shape_file("vit-features", "tgt"),
+    output:
+        artifact=PAIR_DIR + "/align.h5",
+    params:
+        flags=flags("align"),
+        code=code("align"),
+        script=stage_script("align"),
+    log:
+        LOGS + "/pairs/{src}/{tgt}/align.log",
+    benchmark:
+        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/align.tsv"
+    threads: 1
+    shell:
+        "{PYTHON} {params.script} --features-a {input.features_a} --features-b {input.features_b}"
+        " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+
+
+rule lift_matches:
+    input:
+        views_a=shape_file("render-views", "src"),
+        views_b=shape_file("render-views", "tgt"),
+        features_a=shape_file("vit-features", "src"),
+        features_b=shape_file("vit-features", "tgt"),
+        align=rules.align.output.artifact,
+    output:
+        artifact=PAIR_DIR + "/lift-matches.h5",
+    params:
+        flags=flags("lift_matches"),
+        code=code("lift-matches"),
+        script=stage_script("lift-matches"),
+    log:
+        LOGS + "/pairs/{src}/{tgt}/lift-matches.log",
+    benchmark:
+        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/lift-matches.tsv"
+    threads: 1
+    shell:
+        "{PYTHON} {params.script} --views-a {input.views_a} --views-b {input.views_b}"
+        " --features-a {input.features_a} --features-b {input.features_b} --align {input.align}"
+        " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"

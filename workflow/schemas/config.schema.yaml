@@ -1,0 +1,389 @@
+$schema: "http://json-schema.org/draft-07/schema#"
+description: >
+  Configuration of the nssm workflow. Every key has a type, a default and a description;
+  unknown keys are errors (additionalProperties: false), so a typo is reported by name.
+  One object per stage; the stage scripts expose the same keys as command-line flags
+  (`python stages/<stage>.py --help`).
+type: object
+additionalProperties: false
+definitions:
+  dataset:
+    type: object
+    additionalProperties: false
+    required: [adapter, root, pairs]
+    properties:
+      adapter:
+        type: string
+        enum: [toy, faust_r, shrec07, shrec19, tosca_noniso]
+        description: Which dataset layout the files follow (mesh file names and ground-truth format).
+      root:
+        type: string
+        description: Folder of the dataset, absolute or relative to the workflow folder.
+      pairs:
+        type: string
+        description: >
+          Pair list: one pair per line, source and target shape names separated by a tab,
+          spaces or a comma (the formats of the bundled lists). Relative to the workflow folder.
+      limit:
+        type: integer
+        minimum: 0
+        default: 0
+        description: Use only the first N pairs of the list (0 = all); handy for a quick batch.
+      overrides:
+        type: object
+        default: {}
+        description: >
+          Per-dataset parameter overrides, keyed by stage section (e.g. {intake: {close_holes_max_edges: 64}}).
+          They are merged over the global section and validated against it.
+properties:
+  run:
+    type: string
+    default: toy
+    description: >
+      Comma-separated names of the datasets (keys of `datasets`) whose pairs `rule all` computes.
+      Switch to the FAUST dev pairs with `--config run=faust_r`.
+  results:
+    type: string
+    default: results
+    description: Folder for all outputs; results/<dataset>/shapes/<shape>/ and results/<dataset>/pairs/<src>/<tgt>/.
+  datasets:
+    type: object
+    default: {}
+    description: Named datasets, each an adapter, a root folder and a pair list.
+    additionalProperties:
+      $ref: "#/definitions/dataset"
+
+  intake:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Mesh intake (per shape) - validation, safe repairs, normalisation.
+    properties:
+      merge_tolerance:
+        type: number
+        minimum: 0
+        default: 1.0e-10
+        description: Vertices closer than this (relative to the bounding-box diagonal) are merged; 0 merges exact duplicates only.
+      degenerate_area_tolerance:
+        type: number
+        minimum: 0
+        default: 1.0e-14
+        description: Faces with area below this (relative to the squared bounding-box diagonal) are dropped as degenerate.
+      close_holes_max_edges:
+        type: integer
+        minimum: 0
+        default: 0
+        description: >
+          Close boundary loops of at most this many edges with pymeshlab (recorded as a repair);
+          0 closes nothing, and any hole is refused.
+      keep_largest_component:
+        type: boolean
+        default: false
+        description: Keep only the largest connected component (recorded) instead of refusing a mesh with several.
+      fix_orientation:
+        type: boolean
+        default: true
+        description: Make face orientation consistent and outward (recorded) instead of refusing an inconsistently oriented mesh.
+      up_axis:
+        type: string
+        enum: ["+Y", "-Y", "+X", "-X", "+Z", "-Z"]
+        default: "+Y"
+        description: The input's up axis; intake rotates it onto +Y.
+
+  render_views:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Offscreen renders of each shape on a yaw x roll grid (per shape).
+    properties:
+      n_yaw:
+        type: integer
+        minimum: 1
+        default: 20
+        description: Views around the up axis (yaw step 360/n_yaw degrees); alignment uses the same grid.
+      n_roll:
+        type: integer
+        minimum: 1
+        default: 10
+        description: Rotations about the camera axis, evenly spaced in [-90, 90) degrees.
+      elevations_deg:
+        type: array
+        items: {type: number}
+        default: []
+        description: Extension beyond the paper - extra camera elevations (degrees) rendered at roll 0.
+      resolution:
+        type: integer
+        minimum: 64
+        maximum: 1344
+        default: 448
+        description: Image side in pixels.
+      lights:
+        type: string
+        enum: [coloured, white]
+        default: coloured
+        description: The paper's red/blue/green/yellow/white point lights, or all white (for textured input).
+      camera_distance:
+        type: number
+        exclusiveMinimum: 0
+        default: 15.0
+        description: Camera distance from the origin (upstream 15).
+      yfov_deg:
+        type: number
+        exclusiveMinimum: 0
+        default: 4.5
+        description: Vertical field of view in degrees (upstream 4.5, almost orthographic).
+
+  vit_features:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Per-patch descriptors of every view (per shape).
+    properties:
+      backend:
+        type: string
+        enum: [auto, dinov2, embedded]
+        default: auto
+        description: dinov2 (ONNX file needed), embedded (no weights), or auto (dinov2 if onnx_path exists, else embedded).
+      onnx_path:
+        type: string
+        default: models/dinov2_vits14.onnx
+        description: The ONNX file written by scripts/export_dinov2_onnx.py; relative to the workflow folder.
+      patch_size:
+        type: integer
+        minimum: 1
+        default: 14
+        description: Patch side in pixels (DINOv2 uses 14).
+      match_block:
+        type: integer
+        minimum: 0
+        default: 9
+        description: Transformer block whose attention keys are the matching descriptors.
+      align_block:
+        type: integer
+        minimum: 0
+        default: 11
+        description: Transformer block whose keys are used for alignment.
+      saliency_threshold:
+        type: number
+        default: 0.05
+        description: CLS-attention saliency (after min-max) above which a patch is foreground.
+      embedded_n_eigenpairs:
+        type: integer
+        minimum: 2
+        default: 100
+        description: Laplacian eigenpairs for the embedded backend's spectral descriptors.
+      embedded_n_descriptors:
+        type: integer
+        minimum: 1
+        default: 64
+        description: Number of spectral (WKS) energies of the embedded backend.
+
+  align:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Rotation of B about +Y by view-string matching (per pair).
+    properties:
+      enabled:
+        type: boolean
+        default: true
+        description: If false, the pair is taken as co-aligned (shift 0) and no matching is done.
+
+  lift_matches:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Fuzzy 3D matches from per-view patch matching (per pair).
+    properties:
+      foreground_only:
+        type: boolean
+        default: true
+        description: Match only foreground patches (the paper's rule).
+
+  cone_selection:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Three corresponding cones from the fuzzy matches (per pair).
+    properties:
+      n_cones:
+        type: integer
+        enum: [3]
+        default: 3
+        description: Number of cones (3 for the sphere orbifold).
+      tau:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.3
+        description: Minimum mean geodesic separation of cones, in units of sqrt(area).
+      tau_step:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.05
+        description: Step by which tau is lowered when fewer than 3 separated candidates exist.
+      tau_min:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.05
+        description: Lowest tau tried before giving up.
+
+  cut_slim:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Cut through the cones and seamless SLIM parameterisation onto [-1,1]^2 (per pair, for A and for B).
+    properties:
+      slim_iterations:
+        type: integer
+        minimum: 0
+        default: 30
+        description: SLIM iterations (symmetric Dirichlet) after the Tutte initialisation.
+      slim_soft_p:
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0e+5
+        description: SLIM's soft constraint weight for the fixed boundary.
+
+  overfit:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Neural surfaces f_A, f_B fitted to the parameterisations (per pair, stages overfit-fA and overfit-fB).
+    properties:
+      hidden:
+        type: integer
+        minimum: 8
+        default: 256
+        description: Width of the residual MLP.
+      blocks:
+        type: integer
+        minimum: 1
+        default: 8
+        description: Residual blocks.
+      iterations:
+        type: integer
+        minimum: 1
+        default: 20000
+        description: Maximum iterations (early stop on fidelity).
+      batch:
+        type: integer
+        minimum: 1
+        default: 2048
+        description: Points per iteration.
+      lr:
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0e-4
+        description: Learning rate.
+      normal_weight:
+        type: number
+        minimum: 0
+        default: 1.0e-3
+        description: Weight of the normal loss.
+      seam_weight:
+        type: number
+        minimum: 0
+        default: 0.1
+        description: Weight of the seam-twin loss.
+      seed:
+        type: integer
+        default: 0
+        description: Random seed.
+
+  distill_map:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: The seamless map h distilled from the fuzzy matches (per pair).
+    properties:
+      surface:
+        type: string
+        enum: [neural, pl]
+        default: neural
+        description: Map against the neural surface f_B or directly against the piecewise-linear parameterisation of B.
+      iterations:
+        type: integer
+        minimum: 1
+        default: 5000
+        description: Optimisation iterations.
+      lr:
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0e-3
+        description: Adam learning rate (cosine decay).
+      weight_matches:
+        type: number
+        minimum: 0
+        default: 1.0e+4
+        description: alpha_1, L1 match term.
+      weight_fold:
+        type: number
+        minimum: 0
+        default: 1.0e+6
+        description: alpha_2, fold/injectivity term.
+      weight_cones:
+        type: number
+        minimum: 0
+        default: 1.0e+6
+        description: alpha_3, cone term.
+      weight_seamless:
+        type: number
+        minimum: 0
+        default: 1.0e+6
+        description: alpha_4, seamless boundary term.
+      weight_smooth:
+        type: number
+        minimum: 0
+        default: 0.1
+        description: alpha_5, Jacobian smoothness term.
+      n_domain:
+        type: integer
+        minimum: 1
+        default: 1024
+        description: Domain samples per iteration (fold and smoothness).
+      n_boundary:
+        type: integer
+        minimum: 1
+        default: 128
+        description: Boundary samples per iteration (seamlessness).
+      n_matches:
+        type: integer
+        minimum: 1
+        default: 128
+        description: Matches per iteration.
+      outlier_fraction:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 0.2
+        description: Fraction of the remaining matches dropped at each outlier step.
+      outlier_every:
+        type: integer
+        minimum: 1
+        default: 1000
+        description: Iterations between outlier steps.
+      seed:
+        type: integer
+        default: 0
+        description: Random seed.
+
+  evaluate:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: Acc / Bij / Inv against the dataset's ground truth (per pair).
+    properties:
+      symmetric:
+        type: boolean
+        default: true
+        description: Also report the symmetry-tolerant accuracy where the dataset has a symmetric ground truth.
+      curve_max:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.5
+        description: Largest error threshold of the cumulative curve.
+      curve_steps:
+        type: integer
+        minimum: 2
+        default: 101
+        description: Thresholds of the cumulative curve.

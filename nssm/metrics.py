@@ -1,0 +1,403 @@
+"""Evaluation metrics of dense maps between triangle meshes: Acc, Bij, Inv and error curves.
+
+Conventions used throughout:
+
+* A mesh is ``V (n,3) float64``, ``F (m,3) int64`` (0-based).
+* A *surface point* is ``(face id, barycentric coordinates)``.
+* A *dense map* X→Y is a pair ``(face (n_X,) int64, bary (n_X,3) float64)``: for every vertex of X,
+  the face of Y it lands in and its barycentric coordinates in that face.
+* Ground truth (GT) is given as rows of vertex ids (see :mod:`nssm.groundtruth`): vertex ``gt_x[r]``
+  of X corresponds to vertex ``gt_y[r]`` of Y.
+
+Geodesic errors are normalised by ``sqrt(area)`` of the mesh they are measured on (the BIM / KLF11
+protocol the paper cites). Distances come from :class:`GeodesicSolver`: a per-vertex distance field
+from the GT vertex (heat method of potpourri3d by default, or libigl's exact MMP geodesics), evaluated
+at the predicted surface point by barycentric interpolation. Using the *vertex* as the source is what
+makes the metric cheap: one solve serves every GT row that shares that vertex.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .topology import face_areas, vertex_components
+
+# ----------------------------------------------------------------------------------------------
+# Surface points and dense maps
+# ----------------------------------------------------------------------------------------------
+
+
+def _check_map(dense_map, n_rows: int, n_faces: int, name: str = "map"):
+    """Validate a dense map; returns ``(face int64, bary float64)``. Raises ``ValueError``."""
+    face, bary = dense_map
+    face = np.asarray(face)
+    bary = np.asarray(bary, dtype=np.float64)
+    if face.shape != (n_rows,) or bary.shape != (n_rows, 3):
+        raise ValueError(
+            f"{name}: expected face ({n_rows},) and bary ({n_rows},3), got {face.shape} and {bary.shape}"
+        )
+    if not np.issubdtype(face.dtype, np.integer):
+        raise ValueError(f"{name}: face ids must be integers, got dtype {face.dtype}")
+    if n_rows and (face.min() < 0 or face.max() >= n_faces):
+        raise ValueError(f"{name}: face ids span {face.min()}..{face.max()}, target has {n_faces} faces")
+    return face.astype(np.int64, copy=False), bary
+
+
+def points_to_xyz(V: np.ndarray, F: np.ndarray, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
+    """3D positions ``(k,3) float64`` of surface points ``face (k,) int64``, ``bary (k,3) float64``."""
+    return np.einsum("kj,kjd->kd", bary, V[F[face]])
+
+
+def identity_map(n_vertices: int, F: np.ndarray):
+    """The identity map of a mesh onto itself as a dense map ``(face (n,) int64, bary (n,3) float64)``.
+
+    Every vertex lands on itself: in the first face that uses it, with a one-hot barycentric
+    coordinate on its corner. Raises ``ValueError`` if a vertex is used by no face.
+    """
+    F = np.asarray(F, dtype=np.int64)
+    flat = F.ravel()
+    slots = np.arange(flat.size)
+    first = np.full(n_vertices, -1, dtype=np.int64)
+    # Writing in reverse order leaves the *first* occurrence of each vertex in place.
+    first[flat[::-1]] = slots[::-1]
+    if (first < 0).any():
+        raise ValueError(f"{int((first < 0).sum())} vertices are used by no face; they cannot be mapped")
+    face = first // 3
+    bary = np.zeros((n_vertices, 3))
+    bary[np.arange(n_vertices), first % 3] = 1.0
+    return face, bary
+
+
+def vertex_map_to_dense(target_vertex: np.ndarray, n_target_vertices: int, F_target: np.ndarray):
+    """Convert a vertex→vertex map (``target_vertex (n,) int``, 0-based ids on the target) to a dense
+    map ``(face (n,) int64, bary (n,3) float64)`` on ``F_target``."""
+    target_vertex = np.asarray(target_vertex, dtype=np.int64)
+    if target_vertex.size and (target_vertex.min() < 0 or target_vertex.max() >= n_target_vertices):
+        raise ValueError(
+            f"vertex map ids span {target_vertex.min()}..{target_vertex.max()}, "
+            f"target has {n_target_vertices} vertices"
+        )
+    face, bary = identity_map(n_target_vertices, F_target)
+    return face[target_vertex], bary[target_vertex]
+
+
+def _barycentric(P, A, B, C):
+    """Barycentric coordinates ``(k,3)`` of points ``P`` w.r.t. triangles ``(A,B,C)`` (all ``(k,3)``),
+    computed in the triangle's plane; degenerate triangles fall back to the nearest corner."""
+    v0, v1, v2 = B - A, C - A, P - A
+    d00 = np.einsum("ij,ij->i", v0, v0)
+    d01 = np.einsum("ij,ij->i", v0, v1)
+    d11 = np.einsum("ij,ij->i", v1, v1)
+    d20 = np.einsum("ij,ij->i", v2, v0)
+    d21 = np.einsum("ij,ij->i", v2, v1)
+    den = d00 * d11 - d01 * d01
+    ok = den > 1e-30 * np.maximum(d00 * d11, 1e-300)
+    safe = np.where(ok, den, 1.0)
+    w1 = (d11 * d20 - d01 * d21) / safe
+    w2 = (d00 * d21 - d01 * d20) / safe
+    bary = np.stack([1.0 - w1 - w2, w1, w2], axis=1)
+    if not ok.all():
+        corners = np.stack([A, B, C], axis=1)[~ok]
+        nearest = np.argmin(np.linalg.norm(corners - P[~ok, None, :], axis=2), axis=1)
+        bary[~ok] = np.eye(3)[nearest]
+    # The closest point lies in the triangle; clip round-off and renormalise.
+    bary = np.clip(bary, 0.0, None)
+    return bary / bary.sum(axis=1, keepdims=True)
+
+
+def project_to_surface(V: np.ndarray, F: np.ndarray, P: np.ndarray):
+    """Closest surface point of each ``P (k,3)`` on the mesh, as ``(face (k,) int64, bary (k,3))``."""
+    import igl  # lazy: only projections need it
+
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    _, face, closest = igl.point_mesh_squared_distance(np.ascontiguousarray(P, dtype=np.float64), V, F)
+    face = np.asarray(face, dtype=np.int64)
+    tri = V[F[face]]
+    return face, _barycentric(closest, tri[:, 0], tri[:, 1], tri[:, 2])
+
+
+def compose_maps(V_a, F_a, F_b, map_ab, map_ba, mode: str = "project"):
+    """The round trip A→B→A as a dense map A→A ``(face (n_A,) int64, bary (n_A,3) float64)``.
+
+    ``map_ab`` is a dense map A→B (rows: vertices of A, faces of ``F_b``) and ``map_ba`` a dense map
+    B→A (rows: vertices of B, faces of ``F_a``). The image of an A vertex is a point in a B face
+    whose three corners have backward images in three possibly *different* A faces, so barycentric
+    coordinates cannot simply be interpolated. Two choices:
+
+    * ``"project"`` (default): interpolate the 3D positions of the three backward images with the
+      forward barycentric weights and project the result to the closest point of A. Exact for the
+      identity and smooth for continuous maps; where the backward images are far apart (a
+      discontinuous backward map) the projection lands somewhere between them, which still gives a
+      large round-trip error, as it should.
+    * ``"nearest"``: take the backward image of the corner with the largest forward weight. Never
+      leaves the surface, but quantises the round trip to B's vertices (error ≈ half an edge of B
+      even for a perfect bijection between different meshes).
+    """
+    n_a, n_b = len(V_a), int(np.asarray(map_ba[0]).shape[0])
+    face_ab, bary_ab = _check_map(map_ab, n_a, len(F_b), "map_ab")
+    face_ba, bary_ba = _check_map(map_ba, n_b, len(F_a), "map_ba")
+    corners = np.asarray(F_b)[face_ab]  # (n_A,3) vertices of B around each forward image
+    if mode == "nearest":
+        pick = corners[np.arange(n_a), np.argmax(bary_ab, axis=1)]
+        return face_ba[pick], bary_ba[pick]
+    if mode == "project":
+        back_xyz = points_to_xyz(V_a, F_a, face_ba, bary_ba)  # (n_B,3) on A
+        q = np.einsum("kj,kjd->kd", bary_ab, back_xyz[corners])
+        return project_to_surface(V_a, F_a, q)
+    raise ValueError(f"unknown composition mode {mode!r}; use 'project' or 'nearest'")
+
+
+# ----------------------------------------------------------------------------------------------
+# Geodesic distances
+# ----------------------------------------------------------------------------------------------
+
+
+class GeodesicSolver:
+    """Geodesic distances on one mesh between surface points and vertices (potpourri3d solver pattern).
+
+    Build once per mesh, query many times. ``method="heat"`` uses potpourri3d's
+    ``MeshHeatMethodDistanceSolver`` (robust intrinsic Laplacian; 1.6 ms per source vertex on a 5k-vertex
+    mesh, a few percent from exact); ``method="exact"`` uses libigl's exact MMP geodesics (~0.35 s per
+    source on 10k faces: for landmark sets and tests).
+
+    ``t_coef`` scales the heat method's time step ``t = t_coef * h²``. Measured against exact
+    geodesics, 0.5 lowers the median relative error from 2.8 % (potpourri3d's default 1.0) to 1.8 %
+    on faust_r, from 1.5 % to 1.0 % on tosca_noniso and from 1-1.8 % to 0.7 % on SHREC'07 meshes;
+    0.25 is worse again on all but faust_r (too little smoothing for irregular meshes).
+
+    On meshes with several connected components, points and sources on different components have no
+    geodesic; their distance is the Euclidean one, as in the SHREC'19 evaluation script.
+    """
+
+    def __init__(self, V: np.ndarray, F: np.ndarray, method: str = "heat", t_coef: float = 0.5):
+        self.V = np.ascontiguousarray(V, dtype=np.float64)
+        self.F = np.ascontiguousarray(F, dtype=np.int64)
+        self.method = method
+        if method == "heat":
+            import potpourri3d as pp3d  # lazy: heavy native module
+
+            self._heat = pp3d.MeshHeatMethodDistanceSolver(self.V, self.F, t_coef=t_coef)
+        elif method != "exact":
+            raise ValueError(f"unknown geodesic method {method!r}; use 'heat' or 'exact'")
+        self.n_components, self._component = vertex_components(len(self.V), self.F)
+
+    def field(self, vertex: int) -> np.ndarray:
+        """Geodesic distance ``(n,) float64`` from vertex ``vertex`` to every vertex of the mesh."""
+        if self.method == "heat":
+            return np.asarray(self._heat.compute_distance(int(vertex)), dtype=np.float64)
+        import igl
+
+        empty = np.zeros(0, dtype=np.int64)
+        all_vertices = np.arange(len(self.V), dtype=np.int64)
+        return np.asarray(
+            igl.exact_geodesic(self.V, self.F, np.array([vertex], dtype=np.int64), empty, all_vertices, empty),
+            dtype=np.float64,
+        )
+
+    def point_to_vertex(self, face: np.ndarray, bary: np.ndarray, vertex: np.ndarray) -> np.ndarray:
+        """Distances ``(k,) float64`` between surface points ``(face[r], bary[r])`` and vertices
+        ``vertex[r]`` (``face (k,) int64``, ``bary (k,3) float64``, ``vertex (k,) int64``).
+
+        Rows are grouped by vertex so each unique vertex costs one distance-field solve.
+        """
+        face, bary = _check_map((face, bary), len(np.asarray(face)), len(self.F), "points")
+        vertex = np.asarray(vertex, dtype=np.int64)
+        if vertex.shape != face.shape:
+            raise ValueError(f"vertex {vertex.shape} and face {face.shape} must have the same length")
+        if vertex.size and (vertex.min() < 0 or vertex.max() >= len(self.V)):
+            raise ValueError(f"vertex ids span {vertex.min()}..{vertex.max()}, mesh has {len(self.V)} vertices")
+        corners = self.F[face]  # (k,3)
+        out = np.empty(len(vertex))
+        uniq, inverse = np.unique(vertex, return_inverse=True)
+        order = np.argsort(inverse, kind="stable")
+        bounds = np.searchsorted(inverse[order], np.arange(len(uniq) + 1))
+        for g, source in enumerate(uniq):
+            rows = order[bounds[g] : bounds[g + 1]]
+            dist = self.field(source)
+            out[rows] = np.einsum("kj,kj->k", bary[rows], dist[corners[rows]])
+        if self.n_components > 1:
+            other = self._component[corners[:, 0]] != self._component[vertex]
+            if other.any():
+                xyz = points_to_xyz(self.V, self.F, face[other], bary[other])
+                out[other] = np.linalg.norm(xyz - self.V[vertex[other]], axis=1)
+        return out
+
+
+def geodesic_point_to_vertex(V, F, face, bary, vertex, method: str = "heat") -> np.ndarray:
+    """One-shot :meth:`GeodesicSolver.point_to_vertex`; returns ``(k,) float64``."""
+    return GeodesicSolver(V, F, method=method).point_to_vertex(face, bary, vertex)
+
+
+# ----------------------------------------------------------------------------------------------
+# Accuracy, bijectivity, inversions
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class AccuracyResult:
+    """Geodesic errors of a map against ground-truth rows, normalised by sqrt(area of the target).
+
+    ``errors (r,)``: against the direct GT; ``acc`` their mean. When a symmetric GT was given:
+    ``errors_sym (r,)`` against it; ``errors_tolerant = min(errors, errors_sym)`` per row and
+    ``acc_sym`` its mean (the SGA18 / BCICP protocol of faust_r and tosca_noniso); ``acc_flip`` =
+    min(mean direct, mean symmetric), one choice for the whole map (BIM's ``StatsWithFlip``).
+    The symmetric fields are ``None`` otherwise.
+    """
+
+    acc: float
+    errors: np.ndarray
+    acc_sym: float | None = None
+    acc_flip: float | None = None
+    errors_sym: np.ndarray | None = None
+    errors_tolerant: np.ndarray | None = None
+
+
+def accuracy(
+    V_y: np.ndarray,
+    F_y: np.ndarray,
+    dense_map,
+    gt_x: np.ndarray,
+    gt_y: np.ndarray,
+    gt_y_sym: np.ndarray | None = None,
+    *,
+    solver: GeodesicSolver | None = None,
+) -> AccuracyResult:
+    """Acc of a dense map X→Y (``(face (n_X,) int64, bary (n_X,3) float64)`` on ``F_y``).
+
+    ``gt_x (r,) int64`` are vertex ids on X, ``gt_y (r,) int64`` (and optionally ``gt_y_sym``) the
+    corresponding vertex ids on Y. Row r's error is the geodesic distance on Y between the image of
+    vertex ``gt_x[r]`` and vertex ``gt_y[r]``, divided by sqrt(area(Y)). Pass a prebuilt ``solver``
+    for Y to reuse it across maps.
+    """
+    gt_x = np.asarray(gt_x, dtype=np.int64)
+    gt_y = np.asarray(gt_y, dtype=np.int64)
+    face = np.asarray(dense_map[0])
+    face, bary = _check_map(dense_map, len(face), len(F_y), "dense_map")
+    if gt_x.shape != gt_y.shape:
+        raise ValueError(f"gt_x {gt_x.shape} and gt_y {gt_y.shape} must have the same length")
+    if gt_x.size and (gt_x.min() < 0 or gt_x.max() >= len(face)):
+        raise ValueError(f"gt_x ids span {gt_x.min()}..{gt_x.max()}, the map has {len(face)} rows")
+    solver = solver if solver is not None else GeodesicSolver(V_y, F_y)
+    scale = 1.0 / np.sqrt(face_areas(np.asarray(V_y, dtype=np.float64), np.asarray(F_y)).sum())
+    f, b = face[gt_x], bary[gt_x]
+    if gt_y_sym is None:
+        errors = solver.point_to_vertex(f, b, gt_y) * scale
+        return AccuracyResult(acc=float(errors.mean()), errors=errors)
+    gt_y_sym = np.asarray(gt_y_sym, dtype=np.int64)
+    if gt_y_sym.shape != gt_y.shape:
+        raise ValueError(f"gt_y_sym {gt_y_sym.shape} and gt_y {gt_y.shape} must have the same length")
+    # One call for both GTs: vertices common to gt_y and gt_y_sym share their solve.
+    both = solver.point_to_vertex(np.concatenate([f, f]), np.concatenate([b, b]), np.concatenate([gt_y, gt_y_sym]))
+    errors, errors_sym = both[: len(gt_y)] * scale, both[len(gt_y) :] * scale
+    tolerant = np.minimum(errors, errors_sym)
+    return AccuracyResult(
+        acc=float(errors.mean()),
+        errors=errors,
+        acc_sym=float(tolerant.mean()),
+        acc_flip=float(min(errors.mean(), errors_sym.mean())),
+        errors_sym=errors_sym,
+        errors_tolerant=tolerant,
+    )
+
+
+@dataclass(frozen=True)
+class BijectivityResult:
+    """Round-trip errors A→B→A: ``errors (k,)`` per evaluated source vertex ``vertices (k,)``,
+    normalised by sqrt(area(A)); ``bij`` is their mean."""
+
+    bij: float
+    errors: np.ndarray
+    vertices: np.ndarray
+
+
+def bijectivity(
+    V_a: np.ndarray,
+    F_a: np.ndarray,
+    F_b: np.ndarray,
+    map_ab,
+    map_ba,
+    *,
+    mode: str = "project",
+    vertices: np.ndarray | None = None,
+    solver: GeodesicSolver | None = None,
+) -> BijectivityResult:
+    """Bij: geodesic distance on A between each vertex and its image under A→B→A, / sqrt(area(A)).
+
+    ``map_ab`` is a dense map A→B on ``F_b``, ``map_ba`` a dense map B→A on ``F_a``; see
+    :func:`compose_maps` for ``mode``. ``vertices`` restricts the evaluation to some source vertices
+    (default: all; one geodesic solve each, ~2 ms on a 5k-vertex mesh). ``solver`` is one for A.
+    """
+    face_aa, bary_aa = compose_maps(V_a, F_a, F_b, map_ab, map_ba, mode=mode)
+    vertices = np.arange(len(V_a), dtype=np.int64) if vertices is None else np.asarray(vertices, dtype=np.int64)
+    solver = solver if solver is not None else GeodesicSolver(V_a, F_a)
+    scale = 1.0 / np.sqrt(face_areas(np.asarray(V_a, dtype=np.float64), np.asarray(F_a)).sum())
+    errors = solver.point_to_vertex(face_aa[vertices], bary_aa[vertices], vertices) * scale
+    return BijectivityResult(bij=float(errors.mean()), errors=errors, vertices=vertices)
+
+
+@dataclass(frozen=True)
+class InversionResult:
+    """``inv``: fraction of source triangles whose mapped orientation disagrees with the target
+    surface; ``flipped (m,) bool`` marks them; ``degenerate (m,) bool`` marks mapped triangles of
+    (numerically) zero area, which have no orientation and are not counted as flipped."""
+
+    inv: float
+    flipped: np.ndarray
+    degenerate: np.ndarray
+
+
+def inversions(F_x: np.ndarray, V_y: np.ndarray, F_y: np.ndarray, dense_map, *, target_normal: str = "vertex") -> InversionResult:
+    """Inv of a dense map X→Y (rows: vertices of X; faces of ``F_y``).
+
+    Each source face's three vertices are mapped to 3D points on Y; the normal of that mapped
+    triangle (in the source face's vertex order) is compared with the target surface's normal at
+    the three points, summed. The triangle is flipped when the two point into opposite half-spaces
+    (the paper: "agreement of the normal of the mapped triangles wrt the faces on which the triangle
+    vertices are mapped"). The target normal at a point is, for ``target_normal=``
+
+    * ``"vertex"`` (default): the barycentric interpolation of the area-weighted vertex normals of
+      the hit face. A point on a vertex or an edge then has one normal whichever incident face the
+      map names; this makes the identity score exactly 0.
+    * ``"face"``: the area-weighted normal of the hit face itself (the paper's wording, literally).
+      On the LRVD FAUST meshes the identity map then scores 0.2-0.3 %: where a vertex sits on a sharp
+      crease, the incident face a map names can face away from the mapped triangle.
+    """
+    F_x = np.asarray(F_x, dtype=np.int64)
+    V_y = np.asarray(V_y, dtype=np.float64)
+    F_y = np.asarray(F_y, dtype=np.int64)
+    face, bary = _check_map(dense_map, len(np.asarray(dense_map[0])), len(F_y), "dense_map")
+    if F_x.size and F_x.max() >= len(face):
+        raise ValueError(f"F_x uses vertex {F_x.max()} but the map has only {len(face)} rows")
+    P = points_to_xyz(V_y, F_y, face, bary)
+    a, b, c = P[F_x[:, 0]], P[F_x[:, 1]], P[F_x[:, 2]]
+    mapped_normal = np.cross(b - a, c - a)
+    tri = V_y[F_y]
+    face_normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # length = 2·area
+    if target_normal == "vertex":
+        vertex_normal = np.zeros_like(V_y)
+        for k in range(3):
+            np.add.at(vertex_normal, F_y[:, k], face_normal)
+        point_normal = np.einsum("kj,kjd->kd", bary, vertex_normal[F_y[face]])  # (n_X,3)
+    elif target_normal == "face":
+        point_normal = face_normal[face]
+    else:
+        raise ValueError(f"unknown target_normal {target_normal!r}; use 'vertex' or 'face'")
+    normal_there = point_normal[F_x].sum(axis=1)  # (m,3)
+    # "Zero area" relative to the target's typical triangle: a collapsed image (e.g. three vertices
+    # sent to one vertex) has no orientation to disagree with.
+    tiny = 1e-10 * np.mean(np.linalg.norm(face_normal, axis=1))
+    degenerate = (np.linalg.norm(mapped_normal, axis=1) <= tiny) | (np.linalg.norm(normal_there, axis=1) <= tiny)
+    flipped = (np.einsum("ij,ij->i", mapped_normal, normal_there) < 0) & ~degenerate
+    return InversionResult(inv=float(flipped.mean()) if len(F_x) else 0.0, flipped=flipped, degenerate=degenerate)
+
+
+def cumulative_curve(errors: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
+    """Fraction ``(t,) float64`` of ``errors (r,)`` that are ≤ each of ``thresholds (t,)``."""
+    errors = np.sort(np.asarray(errors, dtype=np.float64).ravel())
+    thresholds = np.asarray(thresholds, dtype=np.float64)
+    if errors.size == 0:
+        return np.zeros(thresholds.shape)
+    return np.searchsorted(errors, thresholds, side="right") / errors.size

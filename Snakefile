@@ -1,6 +1,7 @@
 # nssm: semantic surface maps between genus-zero meshes, as a stage-cached Snakemake DAG.
 # Rules live in workflow/rules/, one file per phase; every stage is a script in stages/.
-# Targets: all (the pairs of the datasets named by `run`), demo (the bundled toy pair), intake_all.
+# Targets: all (ours and the baselines on the pairs of the datasets named by `run`), demo (the
+# bundled toy pair), baselines (only the baselines' evaluations), matches (fuzzy matches only), intake_all.
 
 configfile: "config.yaml"
 
@@ -15,13 +16,24 @@ include: "workflow/rules/evaluation.smk"
 
 rule all:
     input:
-        all_pair_outputs("evaluate"),
+        all_pair_outputs("evaluate-nssm"),
+        [all_pair_outputs(f"evaluate-{method}") for method in config["baselines"]],
     default_target: True
 
 
 rule demo:
     input:
-        pair_outputs("toy", "evaluate"),
+        pair_outputs("toy", "evaluate-nssm"),
+
+
+rule baselines:
+    input:
+        [all_pair_outputs(f"evaluate-{method}") for method in config["baselines"]],
+
+
+rule matches:
+    input:
+        all_pair_outputs("lift-matches"),
 
 
 rule intake_all:

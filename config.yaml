@@ -4,6 +4,7 @@
 
 run: toy
 results: results
+baselines: [zoomout]
 
 datasets:
   toy:
@@ -45,7 +46,8 @@ render_views:
   resolution: 448
   lights: coloured
   camera_distance: 15.0
-  yfov_deg: 4.5
+  yfov_deg: 7.0
+  shadows: true
 
 vit_features:
   backend: auto
@@ -56,6 +58,8 @@ vit_features:
   saliency_threshold: 0.05
   embedded_n_eigenpairs: 100
   embedded_n_descriptors: 64
+  embedded_normal_weight: 0.5
+  embedded_position_weight: 1.0
 
 align:
   enabled: true

@@ -31,6 +31,9 @@ STAGES = (
     "evaluate",
 )
 
+# Baselines computed in the same DAG and evaluated by the same code (see nssm/baselines.py).
+BASELINE_STAGES = ("baseline-zoomout",)
+
 
 @dataclass(frozen=True)
 class Field:
@@ -53,8 +56,18 @@ LAYOUTS: dict[str, Layout] = {}
 
 
 def _register(layout: Layout) -> None:
-    assert layout.stage in STAGES, layout.stage
+    assert layout.stage in STAGES + BASELINE_STAGES, layout.stage
     LAYOUTS[layout.stage] = layout
+
+
+# The dense-map contract: every artifact that carries a map A -> B (and B -> A) has these fields,
+# so evaluate reads ours and the baselines' the same way. A surface point is (face, barycentric).
+DENSE_MAP_FIELDS = (
+    Field("map_ab_face", "int64", ("n_a",), "for each vertex of A, the face of B it maps into"),
+    Field("map_ab_bary", "float64", ("n_a", 3), "its barycentric coordinates in that face"),
+    Field("map_ba_face", "int64", ("n_b",), "for each vertex of B, the face of A it maps into"),
+    Field("map_ba_bary", "float64", ("n_b", 3), "its barycentric coordinates in that face"),
+)
 
 
 _register(
@@ -95,6 +108,155 @@ _register(
 )
 
 
+_register(
+    Layout(
+        stage="evaluate",
+        doc=(
+            "One per pair and method. Errors are geodesic distances on the target divided by sqrt(area of the "
+            "target) (the datasets' convention; heat-method geodesics). Rows are the dataset's ground-truth "
+            "rows whose vertices survived intake. Bij is per source vertex, normalised by sqrt(area of the source)."
+        ),
+        fields=(
+            Field("gt_source_vertex", "int64", ("k",), "ground-truth row: vertex of A (intake numbering)"),
+            Field("gt_target_vertex", "int64", ("k",), "ground-truth row: vertex of B (intake numbering)"),
+            Field("errors", "float64", ("k",), "direct error of each row"),
+            Field("errors_sym", "float64", ("k",), "symmetry-tolerant error: min of direct and symmetric", True),
+            Field("curve_thresholds", "float64", ("t",), "error thresholds of the cumulative curves"),
+            Field("curve", "float64", ("t",), "fraction of rows with direct error <= threshold"),
+            Field("curve_sym", "float64", ("t",), "the same for the symmetry-tolerant error", True),
+            Field("bij_errors", "float64", ("n_a",), "distance of each vertex of A to its image after A->B->A"),
+            Field("flipped", "bool", ("m_a",), "mapped faces of A whose orientation disagrees with B's surface"),
+        ),
+        attrs=(
+            ("method", "which map was evaluated (nssm or a baseline)"),
+            ("acc", "mean direct error"),
+            ("acc_sym", "mean symmetry-tolerant error (NaN without a symmetric ground truth)"),
+            ("bij", "mean of bij_errors"),
+            ("inv", "fraction of flipped faces"),
+            ("n_gt_rows", "ground-truth rows evaluated"),
+            ("n_gt_rows_dropped", "rows dropped because intake removed one of their vertices"),
+        ),
+    )
+)
+
+_register(
+    Layout(
+        stage="baseline-zoomout",
+        doc="One per pair. ZoomOut (pyFM): WKS-fitted 4x4 functional map refined to 50x50, both directions.",
+        fields=DENSE_MAP_FIELDS,
+        attrs=(("seconds_ab", "time of the A->B map"), ("seconds_ba", "time of the B->A map")),
+    )
+)
+
+
+_register(
+    Layout(
+        stage="render-views",
+        doc=(
+            "One per shape. Renders of the intake mesh rotated by `rotation[k]` (camera and lights fixed): the camera "
+            "is at (0, 0, `camera_distance`) looking down -Z, +Y up, square images, vertical field of view `yfov_deg`. "
+            "Grid view `k = i * n_roll + j` has `rotation = Rz(roll_j) @ Ry(yaw_i)`, yaw_i = 360 i / n_yaw deg, "
+            "roll_j = -90 + 180 j / n_roll deg, so rotating a mesh by s yaw steps shifts the yaw index by s; "
+            "elevation views (`roll_index` -1) follow with `Rx(elevation) @ Ry(yaw_i)`. Pixel (row r, column c) "
+            "is the ray through image position (x, y) = (c + 0.5, r + 0.5), x right, y down; "
+            "`nssm.render.lift_pixels` turns a pixel and `face_id` into (face, barycentrics) without ray casting. "
+            "`rgb` and `face_id` come from the same exact ray hits, so rgb is black exactly where face_id is -1."
+        ),
+        fields=(
+            Field("rgb", "uint8", ("v", "h", "w", 3),
+                  "Lambertian grey under five point lights, gamma 1/2.2, each view rescaled to max 255; background 0"),
+            Field("face_id", "int32", ("v", "h", "w"), "index of the face hit through each pixel centre, -1 = background"),
+            Field("rotation", "float64", ("v", 3, 3), "mesh rotation of each view (world = camera frame)"),
+            Field("yaw_index", "int64", ("v",), "yaw index i of each view"),
+            Field("roll_index", "int64", ("v",), "roll index j of each view, -1 for elevation views"),
+            Field("elevation_deg", "float64", ("v",), "elevation of each view in degrees (0 on the yaw x roll grid)"),
+        ),
+        attrs=(
+            ("resolution", "image side h = w in pixels"),
+            ("yfov_deg", "vertical field of view in degrees"),
+            ("camera_distance", "camera distance from the origin"),
+            ("n_yaw", "yaw steps of the grid"),
+            ("n_roll", "roll steps of the grid"),
+            ("lights", "`coloured` or `white`"),
+            ("n_clipped_views", "views whose foreground touches the image border (0 = the shape is whole in every view)"),
+        ),
+    )
+)
+
+
+_register(
+    Layout(
+        stage="vit-features",
+        doc=(
+            "One per shape. Per-patch descriptors of every view of render-views, on a `gh x gw` grid of "
+            "`patch_size`-pixel patches (row-major, patch (r, c) centred at pixel (c + 0.5, r + 0.5) * patch_size). "
+            "Backend `embedded`: WKS + camera-frame normal + silhouette-relative position, foreground = the patch "
+            "centre sees the mesh. Backend `dinov2`: attention keys, foreground decided per pair from the keys and "
+            "`saliency` (joint PCA)."
+        ),
+        fields=(
+            Field("match", "float16", ("v", "gh", "gw", "d"), "matching descriptors of every view"),
+            Field("align", "float16", ("a", "gh", "gw", "d_align"), "alignment descriptors of the roll-0 view of each yaw"),
+            Field("align_view", "int64", ("a",), "the view index of each row of `align` (one per yaw, in yaw order)"),
+            Field("foreground", "bool", ("v", "gh", "gw"), "foreground patches (per shape)"),
+            Field("saliency", "float32", ("v", "gh", "gw"), "CLS-attention saliency in [0,1] (embedded: coverage)"),
+        ),
+        attrs=(
+            ("backend", "embedded or dinov2 (what `auto` chose)"),
+            ("foreground_rule", "coverage (per shape) or pca (per pair, the paper's rule)"),
+            ("patch_size", "patch side in pixels"),
+            ("grid_h, grid_w", "patch grid"),
+            ("n_yaw, n_roll", "the render grid"),
+        ),
+    )
+)
+
+_register(
+    Layout(
+        stage="align",
+        doc=(
+            "One per pair. Rotation of B about +Y on the shared yaw grid: view i of A shows the same side as view "
+            "(i + shift) mod n_yaw of B. The score of shift s is the sum over yaws of best-buddy counts between the "
+            "roll-0 views."
+        ),
+        fields=(Field("scores", "float64", ("n_yaw",), "score of every shift"),),
+        attrs=(
+            ("shift", "the chosen shift (ties: smallest rotation)"),
+            ("yaw_deg_of_b", "B is A rotated by this angle about +Y"),
+            ("margin", "best score / second best"),
+            ("backend", "feature backend used"),
+        ),
+    )
+)
+
+_register(
+    Layout(
+        stage="lift-matches",
+        doc=(
+            "One per pair. Fuzzy matches: for each view pair (A view, B view shifted by the alignment), the union of "
+            "cosine-similarity argmax A->B and B->A between foreground patches, lifted from the patch centres to "
+            "surface points through the face-id buffers (both must hit). Points are (face, barycentric) on the "
+            "intake meshes."
+        ),
+        fields=(
+            Field("src_face", "int64", ("k",), "face of A"),
+            Field("src_bary", "float64", ("k", 3), "barycentric coordinates on A"),
+            Field("tgt_face", "int64", ("k",), "face of B"),
+            Field("tgt_bary", "float64", ("k", 3), "barycentric coordinates on B"),
+            Field("view", "int64", ("k",), "view of A the match comes from"),
+            Field("similarity", "float32", ("k",), "cosine similarity of the two patches"),
+            Field("mutual", "bool", ("k",), "the pair is a mutual nearest neighbour (found in both directions)"),
+        ),
+        attrs=(
+            ("shift", "alignment shift used"),
+            ("n_views", "views matched"),
+            ("n_views_without_foreground", "views skipped because one side had no foreground"),
+            ("matches_per_view", "mean matches per view"),
+        ),
+    )
+)
+
+
 def markdown() -> str:
     """The artifact documentation, generated from :data:`LAYOUTS`."""
     lines = [
@@ -110,7 +272,7 @@ def markdown() -> str:
         "a file without it is incomplete and is refused).",
         "",
     ]
-    for stage in STAGES:
+    for stage in STAGES + BASELINE_STAGES:
         lines.append(f"## {stage}")
         lines.append("")
         layout = LAYOUTS.get(stage)

@@ -7,28 +7,36 @@ import pytest
 
 from nssm.datasets import ADAPTERS, adapter, read_pairs
 from nssm.errors import DatasetError
-from nssm.layouts import STAGES
+from nssm.layouts import BASELINE_STAGES, STAGES
 
 from conftest import REPO
 
 
-@pytest.mark.parametrize("stage", STAGES)
+@pytest.mark.parametrize("stage", STAGES + BASELINE_STAGES)
 def test_every_stage_has_help_naming_inputs_outputs_parameters(stage):
     out = subprocess.run([sys.executable, REPO / "stages" / f"{stage}.py", "--help"], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert "inputs:" in out.stdout and "outputs:" in out.stdout and "--out PATH" in out.stdout
-    assert "parameters (config section" in out.stdout
+    if stage not in BASELINE_STAGES:  # baselines have no tunable parameters
+        assert "parameters (config section" in out.stdout
 
 
 def test_unimplemented_stage_fails_loudly_and_writes_nothing(tmp_path):
-    out_file = tmp_path / "views.h5"
-    out = subprocess.run(
-        [sys.executable, REPO / "stages" / "render-views.py", "--intake", tmp_path / "i.h5", "--out", out_file],
-        capture_output=True, text=True,
-    )
-    assert out.returncode == 3
-    assert "stage render-views is not implemented yet" in out.stderr
-    assert not out_file.exists()
+    pending = [s for s in STAGES if "not_implemented(" in (REPO / "stages" / f"{s}.py").read_text()]
+    if not pending:
+        pytest.skip("every stage is implemented")
+    stage = pending[0]
+    help_text = subprocess.run([sys.executable, REPO / "stages" / f"{stage}.py", "--help"], capture_output=True,
+                               text=True).stdout
+    # pass a dummy path for every required PATH option
+    options = sorted(set(part.split()[0] for part in help_text.split("--")[1:] if " PATH" in part.split("\n")[0]))
+    argv = [arg for opt in options for arg in (f"--{opt}", str(tmp_path / f"{opt}.h5"))]
+    if "--side" in help_text:
+        argv += ["--side", "A"]
+    out = subprocess.run([sys.executable, REPO / "stages" / f"{stage}.py", *argv], capture_output=True, text=True)
+    assert out.returncode == 3, out.stderr
+    assert f"stage {stage} is not implemented yet" in out.stderr
+    assert not list(tmp_path.iterdir())
 
 
 def test_intake_stage_reports_bad_input_without_traceback(tmp_path):

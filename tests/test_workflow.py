@@ -16,7 +16,7 @@ from nssm.meshio import write_off
 from conftest import REPO, icosphere
 
 PER_SHAPE = {"intake", "render_views", "vit_features"}
-PER_PAIR = {"align", "lift_matches", "cone_selection", "overfit_fA", "overfit_fB", "distill_map", "evaluate"}
+PER_PAIR = {"align", "lift_matches", "cone_selection", "overfit_fA", "overfit_fB", "distill_map", "baseline_zoomout"}
 
 
 def snakemake(*args, cwd=REPO, check=True):
@@ -42,14 +42,14 @@ def test_dry_run_lists_every_job_of_the_toy_pair():
     jobs = planned_jobs("all")
     assert {k: jobs[k] for k in PER_SHAPE} == {k: 2 for k in PER_SHAPE}
     assert {k: jobs[k] for k in PER_PAIR} == {k: 1 for k in PER_PAIR}
-    assert jobs["cut_slim"] == 2
+    assert jobs["cut_slim"] == 2 and jobs["evaluate"] == 2  # ours and ZoomOut's
 
 
 def test_dry_run_of_the_faust_dev_pairs_has_per_shape_jobs_once_per_shape(shared_data):
     jobs = planned_jobs("--config", "run=faust_r")
     assert {k: jobs[k] for k in PER_SHAPE} == {k: 50 for k in PER_SHAPE}
     assert {k: jobs[k] for k in PER_PAIR} == {k: 97 for k in PER_PAIR}
-    assert jobs["cut_slim"] == 194
+    assert jobs["cut_slim"] == 194 and jobs["evaluate"] == 194
 
 
 def test_bad_config_stops_the_workflow_by_key_name():
@@ -109,12 +109,12 @@ def test_nothing_reruns_without_a_change(fake_workflow):
 def test_cut_slim_parameter_reruns_only_cut_slim_and_downstream(fake_workflow):
     jobs = planned_jobs("demo", "--config", "cut_slim={slim_iterations: 7}", cwd=fake_workflow)
     assert set(jobs) == {"cut_slim", "overfit_fA", "overfit_fB", "distill_map", "evaluate", "demo"}
-    assert jobs["cut_slim"] == 2
+    assert jobs["cut_slim"] == 2 and jobs["evaluate"] == 1
 
 
 def test_intake_parameter_reruns_everything(fake_workflow):
     jobs = planned_jobs("demo", "--config", "intake={close_holes_max_edges: 3}", cwd=fake_workflow)
-    assert PER_SHAPE | PER_PAIR | {"cut_slim"} <= set(jobs)
+    assert PER_SHAPE | PER_PAIR - {"baseline_zoomout"} | {"cut_slim", "evaluate"} <= set(jobs)
 
 
 def test_library_change_reruns_the_stages_that_import_it(fake_workflow):
@@ -131,26 +131,59 @@ def test_library_change_reruns_the_stages_that_import_it(fake_workflow):
     meshio.write_text(original + "\n# a change intake must see\n")
     try:
         jobs = planned_jobs("demo", cwd=fake_workflow)
-        assert jobs["intake"] == 2 and PER_PAIR <= set(jobs)
+        assert jobs["intake"] == 2 and PER_PAIR - {"baseline_zoomout"} <= set(jobs)
     finally:
         meshio.write_text(original)
     assert planned_jobs("demo", cwd=fake_workflow) == {}
 
 
-def test_smoke_run_on_the_toy_pair(tmp_path):
-    """The real stages on the bundled toy pair, as far as they are implemented.
+def implemented(stage: str) -> bool:
+    return "not_implemented(" not in (REPO / "stages" / f"{stage}.py").read_text()
 
-    Intake must succeed for both shapes; the next stage has not landed yet and must fail loudly,
-    leaving no artifact. Update this test as stages land, until the whole DAG runs.
+
+SHAPE_STAGES = ("intake", "render-views", "vit-features")
+PAIR_STAGES = ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "overfit-fA", "overfit-fB",
+               "distill-map", "evaluate-nssm")
+
+
+def test_smoke_run_on_the_toy_pair(tmp_path):
+    """The real stages on the bundled toy pair: `demo` end to end.
+
+    Every implemented stage must produce a readable artifact; the first stage that has not landed
+    yet must fail loudly and leave no artifact. When every stage is implemented, the run succeeds.
     """
     out = snakemake(
         "-s", str(REPO / "Snakefile"), "--configfile", str(REPO / "config.yaml"), "--directory", str(tmp_path),
         "demo", "--keep-going", check=False,
     )
-    for shape in ("creature_A", "creature_B"):
-        art = read_artifact(tmp_path / f"results/toy/shapes/{shape}/intake.h5", "intake")
-        assert art.attrs["area"] > 0 and np.isclose(np.ptp(art["vertices"], axis=0).max(), 1.0)
-        assert not (tmp_path / f"results/toy/shapes/{shape}/render-views.h5").exists()
-        log = (tmp_path / f"results/toy/logs/shapes/{shape}/render-views.log").read_text()
-        assert "stage render-views is not implemented yet" in log
-    assert out.returncode != 0
+    toy = tmp_path / "results" / "toy"
+    chain = [(f"shapes/{shape}", stage) for stage in SHAPE_STAGES for shape in ("creature_A", "creature_B")]
+    chain += [("pairs/creature_A/creature_B", stage) for stage in PAIR_STAGES]
+    blocked = False
+    for folder, name in chain:
+        stage = name.removesuffix("-A").removesuffix("-B").removesuffix("-nssm")
+        artifact_path = toy / folder / f"{name}.h5"
+        if blocked:
+            assert not artifact_path.exists(), f"{name} ran although an upstream stage is missing"
+        elif implemented(stage):
+            read_artifact(artifact_path, stage)
+        else:
+            assert not artifact_path.exists()
+            log = (toy / "logs" / folder / f"{name}.log").read_text()
+            assert f"stage {stage} is not implemented yet" in log
+            blocked = True
+    intake = read_artifact(toy / "shapes/creature_A/intake.h5", "intake")
+    assert np.isclose(np.ptp(intake["vertices"], axis=0).max(), 1.0)
+    assert (out.returncode == 0) == (not blocked), out.stdout[-2000:]
+
+
+def test_baselines_run_and_are_evaluated_on_the_toy_pair(tmp_path):
+    """ZoomOut through the DAG, scored by the real evaluate stage against the toy's dense ground truth."""
+    snakemake("-s", str(REPO / "Snakefile"), "--configfile", str(REPO / "config.yaml"), "--directory", str(tmp_path),
+              "baselines")
+    art = read_artifact(tmp_path / "results/toy/pairs/creature_A/creature_B/evaluate-zoomout.h5", "evaluate")
+    # measured: Acc 0.018, Bij 0.006, Inv 0.019 (ZoomOut is strong on this smooth, mildly stretched pair)
+    assert art.attrs["method"] == "zoomout" and art.attrs["n_gt_rows"] == 2506
+    assert 0.0 < art.attrs["acc"] < 0.05 and art.attrs["bij"] < 0.05 and art.attrs["inv"] < 0.1
+    assert np.isnan(art.attrs["acc_sym"])  # the toy pair ships no symmetric ground truth
+    assert art["curve"][-1] > 0.95 and np.all(np.diff(art["curve"]) >= 0)

@@ -66,11 +66,14 @@ rule lift_matches:
         views_b=shape_file("render-views", "tgt"),
         features_a=shape_file("vit-features", "src"),
         features_b=shape_file("vit-features", "tgt"),
+        intake_a=shape_file("intake", "src"),
+        intake_b=shape_file("intake", "tgt"),
         align=rules.align.output.artifact,
     output:
         artifact=PAIR_DIR + "/lift-matches.h5",
     params:
         flags=flags("lift_matches"),
+        saliency=lambda wildcards: stage_params(config, "vit_features", wildcards.dataset)["saliency_threshold"],
         code=code("lift-matches"),
         script=stage_script("lift-matches"),
     log:
@@ -80,5 +83,6 @@ rule lift_matches:
     threads: 1
     shell:
         "{PYTHON} {params.script} --views-a {input.views_a} --views-b {input.views_b}"
-        " --features-a {input.features_a} --features-b {input.features_b} --align {input.align}"
+        " --features-a {input.features_a} --features-b {input.features_b} --intake-a {input.intake_a}"
+        " --intake-b {input.intake_b} --align {input.align} --saliency-threshold {params.saliency}"
         " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"

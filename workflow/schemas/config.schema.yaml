@@ -46,6 +46,13 @@ properties:
     type: string
     default: results
     description: Folder for all outputs; results/<dataset>/shapes/<shape>/ and results/<dataset>/pairs/<src>/<tgt>/.
+  baselines:
+    type: array
+    items: {type: string, enum: [zoomout]}
+    default: [zoomout]
+    description: >
+      Baselines computed and evaluated beside nssm by `rule all` and `rule baselines` (ZoomOut from pyFM;
+      more to come). Their maps are scored by the same evaluate stage.
   datasets:
     type: object
     default: {}
@@ -130,8 +137,19 @@ properties:
       yfov_deg:
         type: number
         exclusiveMinimum: 0
-        default: 4.5
-        description: Vertical field of view in degrees (upstream 4.5, almost orthographic).
+        exclusiveMaximum: 180
+        default: 7.0
+        description: >-
+          Vertical field of view in degrees. 7.0 fits the bounding sphere of a unit bounding box (radius 0.87,
+          reached under roll) at distance 15 with a 5 % margin, so the whole shape is visible in every view as the
+          paper requires; upstream's 4.5 shows only 0.59 from the centre and cuts shapes off. Views whose
+          foreground touches the image border are counted and logged.
+      shadows:
+        type: boolean
+        default: true
+        description: >-
+          Hard shadows from the point lights (occlusion rays), as the paper's Mitsuba renders have; false gives
+          pure local Lambert shading.
 
   vit_features:
     type: object
@@ -177,6 +195,16 @@ properties:
         minimum: 1
         default: 64
         description: Number of spectral (WKS) energies of the embedded backend.
+      embedded_normal_weight:
+        type: number
+        minimum: 0
+        default: 0.5
+        description: Weight of the camera-frame surface normal in the embedded descriptor (the coloured lights' cue).
+      embedded_position_weight:
+        type: number
+        minimum: 0
+        default: 1.0
+        description: Weight of the silhouette-relative image position in the embedded descriptor.
 
   align:
     type: object

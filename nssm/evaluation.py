@@ -1,0 +1,129 @@
+"""The evaluate stage: any dense map against a dataset's ground truth (Acc, Bij, Inv, curves).
+
+Ground truth is loaded through :mod:`nssm.groundtruth` in the dataset's own (input-file) vertex
+numbering and translated to intake numbering with the intake artifact's ``vertex_from_input``;
+rows whose vertices intake removed are dropped and counted.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import groundtruth as gt
+from . import metrics
+from .datasets import adapter as get_adapter
+from .errors import DatasetError
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    x: np.ndarray  # (k,) int64 vertices of A (intake numbering)
+    y: np.ndarray  # (k,) int64 vertices of B
+    y_sym: np.ndarray | None  # (k,) int64 symmetric partners on B, if the dataset has them
+    n_dropped: int
+
+
+def load_ground_truth(adapter_name: str, root, src: str, tgt: str, intake_a, intake_b) -> GroundTruth:
+    """Ground-truth rows of the pair in intake numbering. ``intake_a/b`` are read intake artifacts."""
+    root = Path(root)
+    n_a = len(intake_a["vertex_from_input"])
+    n_b = len(intake_b["vertex_from_input"])
+    y_sym = None
+    if adapter_name in ("faust_r", "tosca_noniso"):
+        loader = gt.faust_r_gt if adapter_name == "faust_r" else gt.tosca_noniso_gt
+        x, y, y_sym = loader(root, src, tgt, n_vertices_x=n_a, n_vertices_y=n_b)
+    elif adapter_name == "shrec07":
+        x, y, y_sym = gt.shrec07_gt(root, int(src), int(tgt), n_vertices_x=n_a, n_vertices_y=n_b)
+    elif adapter_name == "shrec19":
+        x, y = gt.shrec19_gt(root, src, tgt, n_vertices_x=n_a, n_vertices_y=n_b)
+    elif adapter_name == "toy":
+        from .meshio import read_mesh
+
+        mesh_b = get_adapter("toy").mesh_path(root, tgt)
+        _, F_b_input = read_mesh(mesh_b)
+        face, bary = gt.toy_dense_gt(root / f"{src}_to_{tgt}.gt.txt", n_vertices=n_a, n_faces=len(F_b_input))
+        x = np.arange(n_a)
+        # The dense ground truth is a surface point; evaluate against its nearest face corner.
+        y = F_b_input[face, np.argmax(bary, axis=1)]
+    else:
+        raise DatasetError(f"no ground truth loader for adapter '{adapter_name}'")
+    to_a, to_b = intake_a["vertex_from_input"], intake_b["vertex_from_input"]
+    xa, yb = to_a[x], to_b[y]
+    keep = (xa >= 0) & (yb >= 0)
+    ys = None
+    if y_sym is not None:
+        ys = to_b[y_sym]
+        keep &= ys >= 0
+        ys = ys[keep]
+    n_dropped = int((~keep).sum())
+    if keep.sum() == 0:
+        raise DatasetError(f"{root}: no ground-truth row of {src} -> {tgt} survives intake")
+    return GroundTruth(x=xa[keep], y=yb[keep], y_sym=ys, n_dropped=n_dropped)
+
+
+def evaluate_maps(VA, FA, VB, FB, map_ab, map_ba, truth: GroundTruth, params: dict) -> dict:
+    """All metrics of the map pair; returns the evaluate artifact's arrays and scalar attributes."""
+    solver_b = metrics.GeodesicSolver(VB, FB)
+    use_sym = params["symmetric"] and truth.y_sym is not None
+    acc = metrics.accuracy(VB, FB, map_ab, truth.x, truth.y, truth.y_sym if use_sym else None, solver=solver_b)
+    bij = metrics.bijectivity(VA, FA, FB, map_ab, map_ba)
+    inv = metrics.inversions(FA, VB, FB, map_ab)
+    thresholds = np.linspace(0.0, params["curve_max"], params["curve_steps"])
+    arrays = {
+        "gt_source_vertex": truth.x.astype(np.int64),
+        "gt_target_vertex": truth.y.astype(np.int64),
+        "errors": acc.errors,
+        "curve_thresholds": thresholds,
+        "curve": metrics.cumulative_curve(acc.errors, thresholds),
+        "bij_errors": bij.errors,
+        "flipped": np.asarray(inv.flipped, dtype=bool),
+    }
+    if use_sym:
+        arrays["errors_sym"] = acc.errors_tolerant
+        arrays["curve_sym"] = metrics.cumulative_curve(acc.errors_tolerant, thresholds)
+    attrs = {
+        "acc": float(acc.acc),
+        "acc_sym": float(acc.acc_sym) if use_sym else float("nan"),
+        "bij": float(bij.bij),
+        "inv": float(inv.inv),
+        "n_gt_rows": int(len(truth.x)),
+        "n_gt_rows_dropped": truth.n_dropped,
+    }
+    return {"arrays": arrays, "attrs": attrs}
+
+
+def run_evaluate(intake_a, intake_b, map_path, map_stage, adapter_name, root, src, tgt, out_path, params,
+                 code_fingerprint="") -> dict:
+    from .artifact import StageClock, read_artifact, write_artifact
+
+    clock = StageClock()
+    a = read_artifact(intake_a, "intake")
+    b = read_artifact(intake_b, "intake")
+    m = read_artifact(map_path, map_stage)
+    map_ab = (m["map_ab_face"], m["map_ab_bary"])
+    map_ba = (m["map_ba_face"], m["map_ba_bary"])
+    if len(map_ab[0]) != len(a["vertices"]) or len(map_ba[0]) != len(b["vertices"]):
+        raise DatasetError(
+            f"{map_path}: the map has {len(map_ab[0])} -> {len(map_ba[0])} rows but the pair's meshes have "
+            f"{len(a['vertices'])} and {len(b['vertices'])} vertices; it belongs to another pair -- rerun it"
+        )
+    if map_ab[0].max() >= len(b["faces"]) or map_ba[0].max() >= len(a["faces"]):
+        raise DatasetError(f"{map_path}: face ids out of range for this pair's meshes -- it belongs to another pair")
+    truth = load_ground_truth(adapter_name, root, src, tgt, a, b)
+    result = evaluate_maps(a["vertices"], a["faces"], b["vertices"], b["faces"], map_ab, map_ba, truth, params)
+    method = "nssm" if map_stage == "distill-map" else map_stage.removeprefix("baseline-")
+    attrs = {**result["attrs"], "method": method, "src": src, "tgt": tgt}
+    write_artifact(
+        out_path, "evaluate", result["arrays"], params=params,
+        inputs={"intake_a": intake_a, "intake_b": intake_b, "map": map_path}, attrs=attrs,
+        code_fingerprint=code_fingerprint, clock=clock,
+    )
+    log.info("%s -> %s (%s): Acc %.4f, Acc_sym %.4f, Bij %.4f, Inv %.4f", src, tgt, method, attrs["acc"],
+             attrs["acc_sym"], attrs["bij"], attrs["inv"])
+    return attrs

@@ -1,0 +1,222 @@
+"""Alignment by view-string matching and fuzzy matches lifted to the surfaces.
+
+Conventions (see :func:`nssm.render.view_rotations`): views share a yaw grid of ``n_yaw`` steps.
+``shift`` s means view i of A shows the same side as view ``(i + s) mod n_yaw`` of B (same roll),
+i.e. B is A rotated about +Y by ``-s`` yaw steps. Renders and features are per shape and reused
+across pairs; a pair only re-indexes views.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from .errors import NssmError
+
+log = logging.getLogger(__name__)
+
+
+class MatchingError(NssmError):
+    """No usable alignment or matches for a pair."""
+
+
+def _unit(x: np.ndarray) -> np.ndarray:
+    x = np.asarray(x, dtype=np.float32)
+    return x / np.maximum(np.linalg.norm(x, axis=-1, keepdims=True), 1e-12)
+
+
+def best_buddies(desc_a: np.ndarray, desc_b: np.ndarray) -> int:
+    """Number of mutual nearest neighbours (cosine) between ``(Na,d)`` and ``(Nb,d)``."""
+    if len(desc_a) == 0 or len(desc_b) == 0:
+        return 0
+    S = _unit(desc_a) @ _unit(desc_b).T
+    ab = S.argmax(1)
+    ba = S.argmax(0)
+    return int((ba[ab] == np.arange(len(desc_a))).sum())
+
+
+def alignment_scores(align_a: np.ndarray, fg_a: np.ndarray, align_b: np.ndarray, fg_b: np.ndarray) -> np.ndarray:
+    """Score of every cyclic shift: ``score[s] = sum_i BB(A view i, B view i+s)``.
+
+    ``align_a (n,gh,gw,d)`` descriptors of the roll-0 view of each yaw, ``fg_a (n,gh,gw)`` foreground.
+    Returns ``(n,) float64``.
+    """
+    n = len(align_a)
+    if len(align_b) != n:
+        raise MatchingError(f"the two shapes were rendered on different yaw grids ({n} vs {len(align_b)} yaws)")
+    fa = [align_a[i][fg_a[i]] for i in range(n)]
+    fb = [align_b[i][fg_b[i]] for i in range(n)]
+    counts = np.array([[best_buddies(fa[i], fb[j]) for j in range(n)] for i in range(n)], dtype=np.float64)
+    return np.array([sum(counts[i, (i + s) % n] for i in range(n)) for s in range(n)])
+
+
+def choose_shift(scores: np.ndarray) -> int:
+    """The best shift; ties go to the smallest rotation (deterministic)."""
+    n = len(scores)
+    best = scores.max()
+    candidates = [s for s in range(n) if scores[s] == best]
+    return min(candidates, key=lambda s: (min(s, n - s), s))
+
+
+def match_view(desc_a: np.ndarray, desc_b: np.ndarray):
+    """The paper's rule on one view pair: the union of argmax A->B and argmax B->A (cosine).
+
+    ``desc_a (Na,d)``, ``desc_b (Nb,d)`` foreground patches. Returns ``(ia (k,), ib (k,), similarity
+    (k,) float32, mutual (k,) bool)``; a mutual nearest pair appears once, flagged mutual.
+    """
+    S = _unit(desc_a) @ _unit(desc_b).T
+    ab = S.argmax(1)
+    ba = S.argmax(0)
+    pairs = np.concatenate([np.stack([np.arange(len(desc_a)), ab], 1), np.stack([ba, np.arange(len(desc_b))], 1)])
+    pairs, counts = np.unique(pairs, axis=0, return_counts=True)
+    return pairs[:, 0], pairs[:, 1], S[pairs[:, 0], pairs[:, 1]].astype(np.float32), counts > 1
+
+
+def lift_matches(mesh_a, mesh_b, views_a: dict, views_b: dict, feats_a: dict, feats_b: dict, shift: int,
+                 foreground_rule: str, saliency_threshold: float, progress: bool = True) -> dict:
+    """Fuzzy 3D matches over all view pairs (A view v with B view of yaw ``+shift``, same roll/elevation).
+
+    ``mesh_*``: ``(V, F)``; ``views_*``: render-views arrays + attrs; ``feats_*``: vit-features
+    arrays. A match needs both patch centres to see their mesh. Returns the lift-matches arrays.
+    """
+    from tqdm import tqdm
+
+    from .features import patch_centres
+    from .render import lift_pixels
+
+    n_yaw = int(views_a["n_yaw"])
+    resolution = int(views_a["resolution"])
+    ps = int(feats_a["patch_size"])
+    centres = patch_centres(resolution, ps)
+    key_b = {(int(y), int(r), float(e)): v for v, (y, r, e) in
+             enumerate(zip(views_b["yaw_index"], views_b["roll_index"], views_b["elevation_deg"]))}
+    out = {k: [] for k in ("src_face", "src_bary", "tgt_face", "tgt_bary", "view", "similarity", "mutual")}
+    n_empty = 0
+    for va in tqdm(range(len(views_a["yaw_index"])), desc="lift matches", unit="view", disable=not progress):
+        key = ((int(views_a["yaw_index"][va]) + shift) % n_yaw, int(views_a["roll_index"][va]),
+               float(views_a["elevation_deg"][va]))
+        vb = key_b.get(key)
+        if vb is None:
+            raise MatchingError(f"view {va} of A has no counterpart in B's renders (yaw, roll, elevation) = {key}")
+        da = feats_a["match"][va].reshape(-1, feats_a["match"].shape[-1]).astype(np.float32)
+        db = feats_b["match"][vb].reshape(-1, feats_b["match"].shape[-1]).astype(np.float32)
+        if foreground_rule == "pca":
+            from .dinov2 import pca_foreground
+
+            fa, fb = pca_foreground(da, db, feats_a["saliency"][va].ravel(), feats_b["saliency"][vb].ravel(),
+                                    threshold=saliency_threshold)
+        else:
+            fa, fb = feats_a["foreground"][va].ravel(), feats_b["foreground"][vb].ravel()
+        ia_all, ib_all = np.flatnonzero(fa), np.flatnonzero(fb)
+        if len(ia_all) == 0 or len(ib_all) == 0:
+            n_empty += 1
+            continue
+        ia, ib, sim, mutual = match_view(da[ia_all], db[ib_all])
+        pa, pb = centres[ia_all[ia]], centres[ib_all[ib]]
+        face_a, bary_a = lift_pixels(*mesh_a, views_a["rotation"][va], views_a["face_id"][va], pa, resolution,
+                                     views_a["yfov_deg"], views_a["camera_distance"])
+        face_b, bary_b = lift_pixels(*mesh_b, views_b["rotation"][vb], views_b["face_id"][vb], pb, resolution,
+                                     views_b["yfov_deg"], views_b["camera_distance"])
+        both = (face_a >= 0) & (face_b >= 0)
+        out["src_face"].append(face_a[both])
+        out["src_bary"].append(bary_a[both])
+        out["tgt_face"].append(face_b[both])
+        out["tgt_bary"].append(bary_b[both])
+        out["view"].append(np.full(int(both.sum()), va, dtype=np.int64))
+        out["similarity"].append(sim[both])
+        out["mutual"].append(mutual[both])
+    result = {k: (np.concatenate(v) if v else np.zeros((0, 3) if "bary" in k else 0)) for k, v in out.items()}
+    result["src_face"] = result["src_face"].astype(np.int64)
+    result["tgt_face"] = result["tgt_face"].astype(np.int64)
+    result["view"] = result["view"].astype(np.int64)
+    result["similarity"] = result["similarity"].astype(np.float32)
+    result["mutual"] = result["mutual"].astype(bool)
+    result["n_views_without_foreground"] = n_empty
+    return result
+
+
+def _views(path):
+    from .artifact import read_artifact
+
+    art = read_artifact(path, "render-views", fields=["face_id", "rotation", "yaw_index", "roll_index", "elevation_deg"])
+    views = dict(art.arrays)
+    for key in ("resolution", "yfov_deg", "camera_distance", "n_yaw", "n_roll"):
+        views[key] = art.attrs[key]
+    return views
+
+
+def _features(path):
+    from .artifact import read_artifact
+
+    art = read_artifact(path, "vit-features")
+    feats = dict(art.arrays)
+    feats.update({k: art.attrs[k] for k in ("backend", "foreground_rule", "patch_size", "n_yaw")})
+    return feats
+
+
+def run_align(features_a, features_b, out_path, params: dict, code_fingerprint: str = "") -> int:
+    from .artifact import StageClock, write_artifact
+
+    clock = StageClock()
+    fa, fb = _features(features_a), _features(features_b)
+    n = int(fa["n_yaw"])
+    if fa["backend"] != fb["backend"]:
+        raise MatchingError(f"{features_a} and {features_b} come from different backends "
+                            f"({fa['backend']} vs {fb['backend']}); recompute one of them")
+    if params["enabled"]:
+        fg_a = fa["foreground"][fa["align_view"]]
+        fg_b = fb["foreground"][fb["align_view"]]
+        scores = alignment_scores(fa["align"].astype(np.float32), fg_a, fb["align"].astype(np.float32), fg_b)
+        shift = choose_shift(scores)
+    else:
+        scores = np.zeros(n)
+        shift = 0
+    ordered = np.sort(scores)[::-1]
+    margin = float(ordered[0] / ordered[1]) if n > 1 and ordered[1] > 0 else float("inf")
+    yaw_b = (-shift % n) * 360.0 / n
+    write_artifact(
+        out_path, "align", {"scores": scores.astype(np.float64)}, params=params,
+        inputs={"features_a": features_a, "features_b": features_b},
+        attrs={"shift": int(shift), "n_yaw": n, "yaw_deg_of_b": float(yaw_b), "margin": margin,
+               "backend": fa["backend"]},
+        code_fingerprint=code_fingerprint, clock=clock,
+    )
+    log.info("shift %d of %d (B is A rotated by %.1f deg about +Y), score margin %.3f", shift, n, yaw_b, margin)
+    return shift
+
+
+def run_lift_matches(views_a, views_b, features_a, features_b, intake_a, intake_b, align_path, out_path,
+                     params: dict, saliency_threshold: float = 0.05, code_fingerprint: str = "") -> dict:
+    from .artifact import StageClock, read_artifact, write_artifact
+
+    clock = StageClock()
+    align = read_artifact(align_path, "align")
+    fa, fb = _features(features_a), _features(features_b)
+    va, vb = _views(views_a), _views(views_b)
+    ma = read_artifact(intake_a, "intake", fields=["vertices", "faces"])
+    mb = read_artifact(intake_b, "intake", fields=["vertices", "faces"])
+    rule = fa["foreground_rule"] if params["foreground_only"] else "all"
+    if rule == "all":
+        fa["foreground"] = np.ones_like(fa["foreground"])
+        fb["foreground"] = np.ones_like(fb["foreground"])
+        rule = "coverage"
+    result = lift_matches((ma["vertices"], ma["faces"]), (mb["vertices"], mb["faces"]), va, vb, fa, fb,
+                          int(align.attrs["shift"]), rule, saliency_threshold)
+    n = len(result["src_face"])
+    if n == 0:
+        raise MatchingError(f"{align_path}: zero matches survived lifting over {len(va['yaw_index'])} views "
+                            f"({result['n_views_without_foreground']} views without foreground); check the renders")
+    n_empty = result.pop("n_views_without_foreground")
+    write_artifact(
+        out_path, "lift-matches", result, params=params,
+        inputs={"views_a": views_a, "views_b": views_b, "features_a": features_a, "features_b": features_b,
+                "intake_a": intake_a, "intake_b": intake_b, "align": align_path},
+        attrs={"shift": int(align.attrs["shift"]), "n_views": len(va["yaw_index"]),
+               "n_views_without_foreground": int(n_empty), "matches_per_view": n / len(va["yaw_index"]),
+               "backend": fa["backend"]},
+        code_fingerprint=code_fingerprint, clock=clock,
+    )
+    log.info("%d fuzzy matches (%.0f per view, %.0f%% mutual)", n, n / len(va["yaw_index"]),
+             100 * result["mutual"].mean())
+    return result

@@ -74,8 +74,9 @@ cone_selection:
   tau_min: 0.05
 
 cut_slim:
-  slim_iterations: 30
-  slim_soft_p: 1.0e+5
+  slim_max_iterations: 150
+  slim_rel_tol: 3.0e-3
+  slim_soft_p: 1.0e+8
 
 overfit:
   hidden: 256

@@ -257,6 +257,67 @@ _register(
 )
 
 
+_register(
+    Layout(
+        stage="cone-selection",
+        doc=(
+            "One per pair. Three corresponding cones: pairs of faces agreed on by maximum bipartite matching of the "
+            "face x face count matrix in both directions, ranked by count, accepted greedily when their mean "
+            "geodesic separation (heat method, / sqrt(area)) to every accepted cone is at least tau. Cone k is "
+            "vertex `vertices_a[k]` on A and `vertices_b[k]` on B (the vertex of the matched face nearest its centroid)."
+        ),
+        fields=(
+            Field("vertices_a", "int64", (3,), "cone vertices on A"),
+            Field("vertices_b", "int64", (3,), "cone vertices on B"),
+            Field("faces_a", "int64", (3,), "the matched faces of A they come from"),
+            Field("faces_b", "int64", (3,), "the matched faces of B"),
+            Field("counts", "int64", (3,), "number of fuzzy matches between the two faces"),
+            Field("separation", "float64", (3, 3), "mean of the two shapes' normalised geodesic distances"),
+            Field("separation_a", "float64", (3, 3), "on A"),
+            Field("separation_b", "float64", (3, 3), "on B"),
+        ),
+        attrs=(
+            ("centre", "index of the cone that becomes the centre of the cut"),
+            ("tau", "separation threshold finally used"),
+            ("tau_requested", "configured threshold"),
+            ("tau_lowered", "whether tau had to be lowered"),
+            ("n_candidates", "agreed candidate pairs"),
+        ),
+    )
+)
+
+_register(
+    Layout(
+        stage="cut-slim",
+        doc=(
+            "One per pair and side (`cut-slim-A.h5`, `cut-slim-B.h5`). The mesh cut through the cones into a disk "
+            "(face order kept: face i is face i of the intake mesh) and its flip-free seamless parameterisation "
+            "onto [-1,1]^2: cone0 at (-1,1), cone1 at (1,-1), the centre at (1,1) and (-1,-1); top <-> left glued by "
+            "rotation about (-1,1), right <-> bottom about (1,-1). `uv[twins[:,1]] = R(twin_angle)(uv[twins[:,0]] - "
+            "twin_pivot) + twin_pivot`."
+        ),
+        fields=(
+            Field("uv", "float64", ("n_cut", 2), "parameter of each cut vertex"),
+            Field("xyz", "float64", ("n_cut", 3), "3D position, scaled by C = sqrt(4/area) (area 4)"),
+            Field("faces", "int64", ("m", 3), "faces in cut-vertex ids, in intake face order"),
+            Field("vertex_origin", "int64", ("n_cut",), "intake vertex of each cut vertex"),
+            Field("boundary", "int64", ("b",), "boundary loop, counter-clockwise"),
+            Field("corners", "int64", (4,), "cut vertices at (-1,1), (1,1), (1,-1), (-1,-1)"),
+            Field("twins", "int64", ("t", 2), "boundary copies of the same vertex"),
+            Field("twin_pivot", "float64", ("t", 2), "rotation centre relating each twin pair"),
+            Field("twin_angle", "float64", ("t",), "rotation angle (radians)"),
+        ),
+        attrs=(
+            ("side", "A or B"),
+            ("C", "the scale sqrt(4/area) applied to xyz"),
+            ("n_flipped", "flipped UV triangles (always 0: the stage refuses otherwise)"),
+            ("fallback", "SLIM was replaced by the Tutte layout"),
+            ("report_json", "checks and distortion statistics (area, conformal), SLIM energy per iteration"),
+        ),
+    )
+)
+
+
 def markdown() -> str:
     """The artifact documentation, generated from :data:`LAYOUTS`."""
     lines = [

@@ -41,7 +41,7 @@ def test_every_key_is_documented():
     "patch, message",
     [
         ({"cut_slim": {"slim_iters": 5}}, "config key 'cut_slim'.*'slim_iters' was unexpected"),
-        ({"cut_slim": {"slim_iterations": "ten"}}, "config key 'cut_slim.slim_iterations': 'ten' is not of type 'integer'"),
+        ({"cut_slim": {"slim_max_iterations": "ten"}}, "config key 'cut_slim.slim_max_iterations': 'ten' is not of type 'integer'"),
         ({"render_views": {"lights": "purple"}}, "config key 'render_views.lights'"),
         ({"tpyo": 1}, "'tpyo' was unexpected"),
         ({"run": "nope"}, "dataset 'nope' is not defined"),

@@ -107,7 +107,7 @@ def test_nothing_reruns_without_a_change(fake_workflow):
 
 
 def test_cut_slim_parameter_reruns_only_cut_slim_and_downstream(fake_workflow):
-    jobs = planned_jobs("demo", "--config", "cut_slim={slim_iterations: 7}", cwd=fake_workflow)
+    jobs = planned_jobs("demo", "--config", "cut_slim={slim_max_iterations: 7}", cwd=fake_workflow)
     assert set(jobs) == {"cut_slim", "overfit_fA", "overfit_fB", "distill_map", "evaluate", "demo"}
     assert jobs["cut_slim"] == 2 and jobs["evaluate"] == 1
 
@@ -174,6 +174,18 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
             blocked = True
     intake = read_artifact(toy / "shapes/creature_A/intake.h5", "intake")
     assert np.isclose(np.ptp(intake["vertices"], axis=0).max(), 1.0)
+    pair = toy / "pairs/creature_A/creature_B"
+    if (pair / "lift-matches.h5").exists():
+        matches = read_artifact(pair / "lift-matches.h5", "lift-matches")
+        assert len(matches["src_face"]) > 5000  # measured ~18k on the toy pair
+    for side in "AB":
+        if (pair / f"cut-slim-{side}.h5").exists():
+            cut = read_artifact(pair / f"cut-slim-{side}.h5", "cut-slim")
+            uv, F = cut["uv"], cut["faces"]
+            e1, e2 = uv[F[:, 1]] - uv[F[:, 0]], uv[F[:, 2]] - uv[F[:, 0]]
+            assert (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).min() > 0  # no flipped UV triangle
+            assert np.abs(uv).max() <= 1 + 1e-9
+            assert np.allclose(uv[cut["corners"]], [[-1, 1], [1, 1], [1, -1], [-1, -1]], atol=1e-9)
     assert (out.returncode == 0) == (not blocked), out.stdout[-2000:]
 
 

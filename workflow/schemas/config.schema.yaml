@@ -261,16 +261,25 @@ properties:
     default: {}
     description: Cut through the cones and seamless SLIM parameterisation onto [-1,1]^2 (per pair, for A and for B).
     properties:
-      slim_iterations:
+      slim_max_iterations:
         type: integer
         minimum: 0
-        default: 30
-        description: SLIM iterations (symmetric Dirichlet) after the Tutte initialisation.
+        default: 150
+        description: >
+          Most SLIM iterations (symmetric Dirichlet) after the Tutte initialisation; SLIM stops earlier when
+          the energy falls by less than slim_rel_tol per iteration (mean over 10). 0 keeps the Tutte layout.
+      slim_rel_tol:
+        type: number
+        exclusiveMinimum: 0
+        default: 3.0e-3
+        description: Relative energy decrease per iteration below which SLIM stops.
       slim_soft_p:
         type: number
         exclusiveMinimum: 0
-        default: 1.0e+5
-        description: SLIM's soft constraint weight for the fixed boundary.
+        default: 1.0e+8
+        description: >
+          SLIM's soft weight holding the boundary on the square (libigl has no hard constraint; the boundary is
+          snapped back afterwards, and 1e8 keeps the drift near 1e-7 so the snap flips nothing).
 
   overfit:
     type: object

@@ -74,6 +74,7 @@ cone_selection:
   tau_min: 0.05
 
 cut_slim:
+  tutte_reweight_iterations: 10
   slim_max_iterations: 150
   slim_rel_tol: 3.0e-3
   slim_soft_p: 1.0e+8

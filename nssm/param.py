@@ -101,25 +101,55 @@ def signed_areas(uv: np.ndarray, F: np.ndarray) -> np.ndarray:
     return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
 
 
-def tutte_embedding(F: np.ndarray, n_vertices: int, b: np.ndarray, bc: np.ndarray) -> np.ndarray:
-    """Uniform-weight Tutte embedding: each free vertex at the mean of its neighbours.
+def tutte_embedding(F: np.ndarray, n_vertices: int, b: np.ndarray, bc: np.ndarray, V: np.ndarray | None = None,
+                    reweight_iterations: int = 0, min_relative_area: float = 1e-8) -> np.ndarray:
+    """Tutte embedding: each free vertex a convex combination of its neighbours, boundary fixed.
+
+    Starts with uniform weights. With ``V (n,3)`` and ``reweight_iterations > 0`` the weights are
+    then reweighted by the local stretch (Yoshizawa et al. 2004): ``w_ij /= sigma_j`` with
+    ``sigma_j = sqrt(3D area / UV area)`` of vertex j's one-ring, so crushed regions pull less and
+    expand. Positive weights on a convex boundary keep every solve flip-free in exact arithmetic
+    (Floater), but uniform Tutte crushes protrusions far from the cut (limbs) exponentially,
+    below double precision: 2-3 reweightings lift the smallest triangles of FAUST humans from
+    0 (degenerate, sometimes flipped by rounding) to ~1e-14. Iterations stop once the smallest UV
+    triangle exceeds ``min_relative_area`` times the mean.
 
     Args: ``F (m,3) int64``, fixed vertices ``b (k,) int64`` at ``bc (k,2) float64``.
     Returns ``uv (n,2) float64``.
     """
     e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
     e = np.unique(np.sort(e, axis=1), axis=0)
+    e = np.concatenate([e, e[:, ::-1]])  # directed: row i's weight of neighbour j
     n = n_vertices
-    W = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
-    W = (W + W.T).tocsr()
-    L = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
+    w = np.ones(len(e))
     free = np.ones(n, dtype=bool)
     free[b] = False
     fi = np.flatnonzero(free)
-    uv = np.zeros((n, 2))
-    uv[b] = bc
-    rhs = -L[fi][:, b] @ bc
-    uv[fi] = splu(L[fi][:, fi].tocsc()).solve(rhs)
+    if V is not None:
+        ring3 = np.zeros(n)
+        area3 = face_areas(V, F)
+        for k in range(3):
+            np.add.at(ring3, F[:, k], area3)
+        ring3 /= ring3.sum()
+    for iteration in range(reweight_iterations + 1):
+        W = sp.coo_matrix((w, (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
+        L = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
+        uv = np.zeros((n, 2))
+        uv[b] = bc
+        uv[fi] = splu(L[fi][:, fi].tocsc()).solve(-L[fi][:, b] @ bc)
+        if V is None or iteration == reweight_iterations:
+            break
+        area2 = signed_areas(uv, F)
+        if area2.min() > min_relative_area * SQUARE_AREA / len(F):
+            break
+        ring2 = np.zeros(n)
+        for k in range(3):
+            np.add.at(ring2, F[:, k], np.maximum(area2, 0.0))
+        ring2 /= ring2.sum()
+        sigma = np.sqrt(ring3 / np.maximum(ring2, 1e-300))
+        sigma = np.clip(sigma / np.median(sigma), 1e-8, 1e8)  # one step may not over-correct wildly
+        w = w / sigma[e[:, 1]]
+        w /= w.max()
     return uv
 
 
@@ -229,6 +259,7 @@ def parameterise(
     window: int = 10,
     soft_p: float = 1e8,
     use_slim: bool = True,
+    tutte_reweight_iterations: int = 10,
 ) -> Parameterisation:
     """Flip-free, seamless parameterisation of a :class:`SquareCut` onto [-1,1]^2.
 
@@ -243,6 +274,8 @@ def parameterise(
             1e5 the boundary drifts by ~1e-3 and snapping it back flipped a thin triangle on
             SHREC'07 shapes; 1e8 drifts by ~1e-6 at the same energy and speed.
         use_slim: False returns the Tutte embedding (for debugging and comparisons).
+        tutte_reweight_iterations: stretch reweightings of the Tutte start (see
+            :func:`tutte_embedding`); 0 gives the uniform Tutte embedding.
     Raises:
         ParameterisationError: even the Tutte embedding has flipped triangles, or the
             boundary / twin checks fail.
@@ -254,7 +287,7 @@ def parameterise(
     b, bc = _boundary_conditions(cut)
 
     t0 = time.perf_counter()
-    uv_tutte = tutte_embedding(F, len(V), b, bc)
+    uv_tutte = tutte_embedding(F, len(V), b, bc, V=V, reweight_iterations=tutte_reweight_iterations)
     tutte_seconds = time.perf_counter() - t0
     tutte_sa = signed_areas(uv_tutte, F)
     tutte_flips = int((tutte_sa <= 0).sum())
@@ -263,8 +296,8 @@ def parameterise(
         raise ParameterisationError(
             f"the Tutte embedding has {tutte_flips} flipped or degenerate triangles (min signed area "
             f"{tutte_sa.min():.3g}; {tiny} triangles below 1e-25): Tutte crushes parts far from the cut "
-            "(long protrusions) exponentially, below double precision; cones nearer the extremities "
-            "or a mesh without long thin parts avoid it"
+            "(long protrusions) exponentially, below double precision, and the stretch reweighting did not "
+            "recover it; raise cut_slim.tutte_reweight_iterations, or cones nearer the extremities avoid it"
         )
 
     fallback, reason, energies, drift = False, "", [symmetric_dirichlet(V, F, uv_tutte)], 0.0

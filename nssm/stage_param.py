@@ -56,7 +56,7 @@ def run_cut_slim(intake_path, cones_path, side: str, out_path, params: dict, cod
     centre = int(cones.attrs["centre"])
     cut = cut_to_square(mesh["vertices"], mesh["faces"], cone_vertices, centre)
     param = parameterise(cut, max_iters=params["slim_max_iterations"], rel_tol=params["slim_rel_tol"],
-                         soft_p=params["slim_soft_p"])
+                         soft_p=params["slim_soft_p"], tutte_reweight_iterations=params["tutte_reweight_iterations"])
     report = param.report.as_dict()
     arrays = {
         "uv": np.asarray(param.uv, dtype=np.float64),

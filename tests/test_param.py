@@ -134,7 +134,7 @@ def test_faust_cut_and_slim(faust):
         r = result.report
         assert not r.fallback and r.slim_iterations >= 10
         # SLIM lowers the energy by orders of magnitude from the crushed Tutte start
-        assert r.symmetric_dirichlet < 60 and r.symmetric_dirichlet < 1e-3 * r.tutte_symmetric_dirichlet
+        assert r.symmetric_dirichlet < 60 and r.symmetric_dirichlet < 1e-2 * r.tutte_symmetric_dirichlet
         assert r.slim_energy[-1] == pytest.approx(r.symmetric_dirichlet)
         assert r.boundary_drift < 1e-4
         assert result.report.as_dict()["n_flipped"] == 0
@@ -216,7 +216,7 @@ def test_slim_flips_fall_back_to_tutte(monkeypatch):
 def test_flipped_tutte_raises(monkeypatch):
     _, _, cut = icosphere_cut(2)
     real = param_module.tutte_embedding
-    monkeypatch.setattr(param_module, "tutte_embedding", lambda *a: real(*a) * np.array([-1.0, 1.0]))
+    monkeypatch.setattr(param_module, "tutte_embedding", lambda *a, **kw: real(*a, **kw) * np.array([-1.0, 1.0]))
     with pytest.raises(ParameterisationError, match="Tutte"):
         parameterise(cut)
 
@@ -242,14 +242,16 @@ def tube(n_around, length, radius=0.5):
     return V, np.asarray(F, dtype=np.int64), [top, last, last + n_around // 2]
 
 
-def test_long_protrusion_crushed_below_precision_raises():
-    """All cones at one end of a 120:1 tube: Tutte shrinks the far end exponentially, below
-    double precision (areas ~1e-63 and flipped by rounding)."""
+def test_long_protrusion_crushed_below_precision_is_recovered_by_reweighting():
+    """All cones at one end of a 120:1 tube: uniform Tutte shrinks the far end exponentially, below
+    double precision (areas ~1e-63 and flipped by rounding), and is refused; the stretch-reweighted
+    Tutte start (the default) recovers it and SLIM finishes without a flip."""
     V, F, cones = tube(12, 60.0)
     assert mesh_report(V, F)["genus"] == 0 and signed_volume(V, F) > 0
     cut = cut_to_square(V, F, cones, 0)
     with pytest.raises(ParameterisationError, match="crushes"):
-        parameterise(cut)
+        parameterise(cut, tutte_reweight_iterations=0)
+    check_param(cut, parameterise(cut))
     # a shorter tube (10:1) still works: the crushing stays representable and SLIM unfolds it
     V, F, cones = tube(12, 5.0)
     cut = cut_to_square(V, F, cones, 0)

@@ -261,6 +261,14 @@ properties:
     default: {}
     description: Cut through the cones and seamless SLIM parameterisation onto [-1,1]^2 (per pair, for A and for B).
     properties:
+      tutte_reweight_iterations:
+        type: integer
+        minimum: 0
+        default: 10
+        description: >
+          Stretch reweightings of the Tutte start (each a flip-free convex-combination solve). Uniform Tutte
+          crushes limbs far from the cut below double precision (7 of 16 FAUST sides failed); 2-3 reweightings
+          recover them. 0 gives the uniform Tutte start.
       slim_max_iterations:
         type: integer
         minimum: 0

@@ -90,19 +90,24 @@ overfit:
   seed: 0
 
 distill_map:
-  surface: neural
-  iterations: 5000
+  surface: pl
+  iterations: 300
   lr: 1.0e-3
+  warmup: 50
   weight_matches: 1.0e+4
   weight_fold: 1.0e+6
   weight_cones: 1.0e+6
   weight_seamless: 1.0e+6
   weight_smooth: 0.1
-  n_domain: 1024
+  n_domain: 256
+  n_neighbours: 1
+  neighbour_sigma: 0.02
   n_boundary: 128
   n_matches: 128
   outlier_fraction: 0.2
-  outlier_every: 1000
+  outlier_every: 100
+  match_weight_growth: 1.0
+  checkpoint_every: 100
   seed: 0
 
 evaluate:

@@ -318,6 +318,37 @@ _register(
 )
 
 
+_register(
+    Layout(
+        stage="distill-map",
+        doc=(
+            "One per pair. The seamless map h of the square, distilled from the fuzzy matches against B's exact "
+            "piecewise-linear parameterisation (surface: pl), and the final dense maps: A -> B is P_B o h o P_A^-1 "
+            "(each vertex of A through h, warped into the square, located in B's layout); B -> A pulls B's vertices "
+            "back through A's mapped triangles. Loss curves are per iteration (unweighted terms; total weighted)."
+        ),
+        fields=DENSE_MAP_FIELDS + (
+            Field("loss_matches", "float64", ("it",), "L1 match term"),
+            Field("loss_fold", "float64", ("it",), "fold / injectivity term"),
+            Field("loss_cones", "float64", ("it",), "cone term"),
+            Field("loss_seamless", "float64", ("it",), "seamless boundary term"),
+            Field("loss_smooth", "float64", ("it",), "Jacobian smoothness term"),
+            Field("loss_total", "float64", ("it",), "weighted total"),
+            Field("remaining_matches", "bool", ("k",), "matches kept after the outlier drops"),
+            Field("mapped_uv_a", "float64", ("n_cut_a", 2), "h of every cut vertex of A (before the warp)"),
+            Field("h_weights", "float32", ("p",), "parameters of h, flattened in module order"),
+        ),
+        attrs=(
+            ("n_flipped", "mapped triangles of A with negative area in the square"),
+            ("n_overlap", "vertices of B covered by more than one mapped triangle"),
+            ("n_unlocated", "vertices of B in no mapped triangle (nearest used)"),
+            ("iterations", "iterations run"),
+            ("h_config_json", "MapNet configuration, to rebuild h from h_weights"),
+        ),
+    )
+)
+
+
 def markdown() -> str:
     """The artifact documentation, generated from :data:`LAYOUTS`."""
     lines = [

@@ -1,19 +1,26 @@
 #!/usr/bin/env python
-"""distill-map (per pair): the seamless map h of the square distilled from the fuzzy matches, and the
-final dense map A -> B and B -> A.
-
-Not implemented yet: this stage exits with an error and writes no artifact."""
+"""distill-map (per pair): the seamless map h of the square distilled from the fuzzy matches (L1
+matches, fold, cones, seamless boundary, Jacobian smoothness; outliers dropped as it goes), and the
+final dense maps A -> B and B -> A. Checkpoints beside the output; a killed run resumes."""
 
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # runnable from a checkout without installing
 
-from nssm.cli import add_io, not_implemented, run_stage, stage_parser  # noqa: E402
+from nssm.cli import add_io, run_stage, stage_parser  # noqa: E402
 
 STAGE, SECTION = "distill-map", "distill_map"
 parser = stage_parser(STAGE, __doc__, SECTION)
-add_io(parser, {'cut_a': 'cut-slim artifact of A', 'cut_b': 'cut-slim artifact of B', 'surface_a': 'overfit-fA artifact', 'surface_b': 'overfit-fB artifact', 'matches': 'lift-matches artifact', 'cones': 'cone-selection artifact'}, {'out': 'distill-map artifact (.h5)'})
+add_io(parser, {"cut_a": "cut-slim artifact of A", "cut_b": "cut-slim artifact of B",
+                "matches": "lift-matches artifact of the pair"}, {"out": "distill-map artifact (.h5)"})
+
+
+def work(args, params, fingerprint):
+    from nssm.stage_distill import run_distill_map
+
+    run_distill_map(args.cut_a, args.cut_b, args.matches, args.out, params, args.threads, fingerprint)
+
 
 if __name__ == "__main__":
-    sys.exit(run_stage(STAGE, __file__, parser, SECTION, not_implemented(STAGE, "Neural surfaces and map distillation")))
+    sys.exit(run_stage(STAGE, __file__, parser, SECTION, work))

@@ -16,7 +16,8 @@ from nssm.meshio import write_off
 from conftest import REPO, icosphere
 
 PER_SHAPE = {"intake", "render_views", "vit_features"}
-PER_PAIR = {"align", "lift_matches", "cone_selection", "overfit_fA", "overfit_fB", "distill_map", "baseline_zoomout"}
+# overfit-fA/fB are only in the DAG with distill_map.surface: neural (the default is pl)
+PER_PAIR = {"align", "lift_matches", "cone_selection", "distill_map", "baseline_zoomout"}
 
 
 def snakemake(*args, cwd=REPO, check=True):
@@ -50,6 +51,11 @@ def test_dry_run_of_the_faust_dev_pairs_has_per_shape_jobs_once_per_shape(shared
     assert {k: jobs[k] for k in PER_SHAPE} == {k: 50 for k in PER_SHAPE}
     assert {k: jobs[k] for k in PER_PAIR} == {k: 97 for k in PER_PAIR}
     assert jobs["cut_slim"] == 194 and jobs["evaluate"] == 194
+
+
+def test_neural_surface_brings_the_overfit_stages_into_the_dag():
+    jobs = planned_jobs("all", "--config", "distill_map={surface: neural}")
+    assert jobs["overfit_fA"] == 1 and jobs["overfit_fB"] == 1
 
 
 def test_bad_config_stops_the_workflow_by_key_name():
@@ -108,7 +114,7 @@ def test_nothing_reruns_without_a_change(fake_workflow):
 
 def test_cut_slim_parameter_reruns_only_cut_slim_and_downstream(fake_workflow):
     jobs = planned_jobs("demo", "--config", "cut_slim={slim_max_iterations: 7}", cwd=fake_workflow)
-    assert set(jobs) == {"cut_slim", "overfit_fA", "overfit_fB", "distill_map", "evaluate", "demo"}
+    assert set(jobs) == {"cut_slim", "distill_map", "evaluate", "demo"}
     assert jobs["cut_slim"] == 2 and jobs["evaluate"] == 1
 
 
@@ -123,7 +129,7 @@ def test_library_change_reruns_the_stages_that_import_it(fake_workflow):
     helper.write_text(original + "VALUE = 2\n")
     try:
         jobs = planned_jobs("demo", cwd=fake_workflow)
-        assert set(jobs) == {"cut_slim", "overfit_fA", "overfit_fB", "distill_map", "evaluate", "demo"}
+        assert set(jobs) == {"cut_slim", "distill_map", "evaluate", "demo"}
     finally:
         helper.write_text(original)
     meshio = fake_workflow / "nssm" / "meshio.py"
@@ -142,8 +148,7 @@ def implemented(stage: str) -> bool:
 
 
 SHAPE_STAGES = ("intake", "render-views", "vit-features")
-PAIR_STAGES = ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "overfit-fA", "overfit-fB",
-               "distill-map", "evaluate-nssm")
+PAIR_STAGES = ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "distill-map", "evaluate-nssm")
 
 
 def test_smoke_run_on_the_toy_pair(tmp_path):

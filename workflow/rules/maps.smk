@@ -37,14 +37,20 @@ rule overfit_fB:
         "{PYTHON} {params.script} --cut {input.cut} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
 
 
+def neural_surfaces(wildcards):
+    """overfit-fA/fB are inputs only when distill_map.surface is neural."""
+    if stage_params(config, "distill_map", wildcards.dataset)["surface"] != "neural":
+        return []
+    base = f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}"
+    return [f"{base}/overfit-fA.h5", f"{base}/overfit-fB.h5"]
+
+
 rule distill_map:
     input:
         cut_a=PAIR_DIR + "/cut-slim-A.h5",
         cut_b=PAIR_DIR + "/cut-slim-B.h5",
-        surface_a=rules.overfit_fA.output.artifact,
-        surface_b=rules.overfit_fB.output.artifact,
         matches=rules.lift_matches.output.artifact,
-        cones=rules.cone_selection.output.artifact,
+        surfaces=neural_surfaces,
     output:
         artifact=PAIR_DIR + "/distill-map.h5",
     params:
@@ -57,6 +63,5 @@ rule distill_map:
         RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/distill-map.tsv"
     threads: 2
     shell:
-        "{PYTHON} {params.script} --cut-a {input.cut_a} --cut-b {input.cut_b} --surface-a {input.surface_a}"
-        " --surface-b {input.surface_b} --matches {input.matches} --cones {input.cones}"
+        "{PYTHON} {params.script} --cut-a {input.cut_a} --cut-b {input.cut_b} --matches {input.matches}"
         " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"

@@ -344,18 +344,25 @@ properties:
       surface:
         type: string
         enum: [neural, pl]
-        default: neural
-        description: Map against the neural surface f_B or directly against the piecewise-linear parameterisation of B.
+        default: pl
+        description: >
+          pl maps against B's exact piecewise-linear parameterisation (no neural surfaces needed);
+          neural would use f_B from overfit-fB (not implemented yet).
       iterations:
         type: integer
         minimum: 1
-        default: 5000
-        description: Optimisation iterations.
+        default: 300
+        description: Optimisation iterations (upstream 50k on a GPU; see README for the CPU schedule).
       lr:
         type: number
         exclusiveMinimum: 0
         default: 1.0e-3
         description: Adam learning rate (cosine decay).
+      warmup:
+        type: integer
+        minimum: 0
+        default: 50
+        description: Linear learning-rate warm-up iterations (h starts as the identity; a full first step jolts it).
       weight_matches:
         type: number
         minimum: 0
@@ -384,8 +391,18 @@ properties:
       n_domain:
         type: integer
         minimum: 1
-        default: 1024
-        description: Domain samples per iteration (fold and smoothness).
+        default: 256
+        description: Domain samples per iteration (fold and smoothness); upstream 1024.
+      n_neighbours:
+        type: integer
+        minimum: 1
+        default: 1
+        description: Smoothness neighbours per domain sample; upstream 3.
+      neighbour_sigma:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.02
+        description: Std-dev of the neighbours' offsets in the square (which is 2 wide).
       n_boundary:
         type: integer
         minimum: 1
@@ -405,8 +422,18 @@ properties:
       outlier_every:
         type: integer
         minimum: 1
-        default: 1000
-        description: Iterations between outlier steps.
+        default: 100
+        description: Iterations between outlier steps (upstream 10k of 50k).
+      match_weight_growth:
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0
+        description: Factor on the match weight at each outlier step (upstream 1.42; 1 = off).
+      checkpoint_every:
+        type: integer
+        minimum: 1
+        default: 100
+        description: Iterations between checkpoints (a killed run resumes from the last one).
       seed:
         type: integer
         default: 0

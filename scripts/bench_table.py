@@ -1,0 +1,37 @@
+#!/usr/bin/env python
+"""Collect a batch's evaluate artifacts into a markdown table (called by `snakemake bench`).
+
+    python scripts/bench_table.py --results results --dataset faust_r --pairs PAIRS --methods nssm zoomout --out T.md
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def main():
+    from nssm.datasets import read_pairs
+    from nssm.report import collect, markdown_table
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--results", type=Path, default=Path("results"))
+    parser.add_argument("--dataset", required=True)
+    parser.add_argument("--pairs", type=Path, required=True)
+    parser.add_argument("--limit", type=int, default=0)
+    parser.add_argument("--methods", nargs="+", default=["nssm", "zoomout"])
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    rows = collect(args.results, args.dataset, read_pairs(args.pairs, args.limit), args.methods)
+    table = f"# {args.dataset}: {len(rows)} pairs\n\n" + markdown_table(rows, args.methods)
+    print(table)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.out.with_name(f".{args.out.name}.tmp")
+        tmp.write_text(table)
+        tmp.replace(args.out)
+
+
+if __name__ == "__main__":
+    main()

@@ -168,6 +168,19 @@ def _remove_unreferenced(work: _Work, why: str) -> None:
 
 
 def _merge_duplicate_vertices(work: _Work, tolerance: float) -> None:
+    """Merge coincident vertices, but only where that repairs the surface.
+
+    Coincident vertices are a defect when they split a surface (an OBJ exported per material,
+    seams of a UV atlas): the mesh then has boundary edges that merging closes. On a mesh that is
+    already a closed edge-manifold they are distinct points of the surface that happen to touch
+    (FAUST remeshes have such pairs), and merging them would create non-manifold edges; they are
+    left alone. A merge that does not reduce the boundary or adds non-manifold edges is not applied.
+    """
+    _, counts_before = topology.undirected_edges(work.F)
+    boundary_before = int((counts_before == 1).sum())
+    nonmanifold_before = int((counts_before > 2).sum())
+    if boundary_before == 0:
+        return
     if tolerance > 0:
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
@@ -185,6 +198,13 @@ def _merge_duplicate_vertices(work: _Work, tolerance: float) -> None:
     new_index = order[inverse.ravel()].astype(np.int64)
     n_new = len(first)
     if n_new < len(work.V):
+        merged_faces = new_index[work.F]
+        degenerate = (merged_faces[:, 0] == merged_faces[:, 1]) | (merged_faces[:, 1] == merged_faces[:, 2]) | (
+            merged_faces[:, 2] == merged_faces[:, 0])
+        _, counts_after = topology.undirected_edges(merged_faces[~degenerate])
+        if int((counts_after == 1).sum()) >= boundary_before or int((counts_after > 2).sum()) > nonmanifold_before:
+            log.info("coincident vertices left unmerged: merging would not close the surface")
+            return
         merged = len(work.V) - n_new
         work.remap_vertices(new_index, n_new)
         work.record("merge_vertices", merged, f"merged {merged} duplicate vertices (tolerance {tolerance:.3g})")

@@ -169,3 +169,15 @@ def test_artifact_records_repairs(tmp_path):
     assert repairs == [{"repair": "drop_duplicate_faces", "count": 1, "detail": "dropped 1 duplicate faces"}]
     assert art.attrs["code_fingerprint"] == "abc" and art.params == PARAMS
     assert art.attrs["C"] == pytest.approx(np.sqrt(4 / art.attrs["area"]))
+
+
+def test_coincident_vertices_of_a_closed_manifold_are_left_alone(shared_data):
+    """FAUST remeshes hold distinct vertices at identical positions; merging them would create
+    non-manifold edges (it made intake refuse 8 of the 50 shapes), so a closed mesh keeps them."""
+    from nssm.meshio import read_mesh
+
+    path = shared_data / "faust_r" / "vtx_5k" / "tr_reg_003.off"
+    V, F = read_mesh(path)
+    assert len(np.unique(V, axis=0)) < len(V)  # the file really has coincident vertices
+    r = intake_mesh(V, F, path, PARAMS)
+    assert r.repairs == [] and len(r.vertices) == len(V)

@@ -91,7 +91,7 @@ overfit:
 
 distill_map:
   surface: pl
-  iterations: 300
+  iterations: 2000
   lr: 1.0e-3
   warmup: 50
   weight_matches: 1.0e+4
@@ -105,7 +105,7 @@ distill_map:
   n_boundary: 128
   n_matches: 128
   outlier_fraction: 0.2
-  outlier_every: 100
+  outlier_every: 400
   match_weight_growth: 1.0
   checkpoint_every: 100
   seed: 0

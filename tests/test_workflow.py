@@ -157,9 +157,10 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
     Every implemented stage must produce a readable artifact; the first stage that has not landed
     yet must fail loudly and leave no artifact. When every stage is implemented, the run succeeds.
     """
+    # a short distillation keeps the suite fast; `make demo` runs the default schedule
     out = snakemake(
         "-s", str(REPO / "Snakefile"), "--configfile", str(REPO / "config.yaml"), "--directory", str(tmp_path),
-        "demo", "--keep-going", check=False,
+        "demo", "--keep-going", "--config", "distill_map={iterations: 200, outlier_every: 100}", check=False,
     )
     toy = tmp_path / "results" / "toy"
     chain = [(f"shapes/{shape}", stage) for stage in SHAPE_STAGES for shape in ("creature_A", "creature_B")]
@@ -192,6 +193,11 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
             assert np.abs(uv).max() <= 1 + 1e-9
             assert np.allclose(uv[cut["corners"]], [[-1, 1], [1, 1], [1, -1], [-1, -1]], atol=1e-9)
     assert (out.returncode == 0) == (not blocked), out.stdout[-2000:]
+    if not blocked:
+        evaluation = read_artifact(pair / "evaluate-nssm.h5", "evaluate")
+        # measured: Acc 0.046 and no flipped triangle in the square (Inv 0.0004 by the 3D test)
+        assert evaluation.attrs["acc"] < 0.05 and evaluation.attrs["inv"] < 0.005
+        assert read_artifact(pair / "distill-map.h5", "distill-map").attrs["n_flipped"] == 0
 
 
 def test_baselines_run_and_are_evaluated_on_the_toy_pair(tmp_path):

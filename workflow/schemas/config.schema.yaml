@@ -351,8 +351,10 @@ properties:
       iterations:
         type: integer
         minimum: 1
-        default: 300
-        description: Optimisation iterations (upstream 50k on a GPU; see README for the CPU schedule).
+        default: 2000
+        description: >
+          Optimisation iterations (upstream 50k on a GPU). On FAUST tr_reg_000 -> tr_reg_001 Acc goes
+          0.102 (h = identity) -> 0.094 (1000) -> 0.078 (2000); about 15 iterations/s on 2 idle cores.
       lr:
         type: number
         exclusiveMinimum: 0
@@ -422,7 +424,7 @@ properties:
       outlier_every:
         type: integer
         minimum: 1
-        default: 100
+        default: 400
         description: Iterations between outlier steps (upstream 10k of 50k).
       match_weight_growth:
         type: number

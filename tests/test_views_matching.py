@@ -83,8 +83,12 @@ def test_embedded_alignment_recovers_a_known_yaw(k):
     n_yaw = 20
     VA, FA = _toy()
     VB, FB = _toy(360.0 * k / n_yaw)
-    fa = embedded_features(VA, FA, _views(VA, FA), FEATURE_PARAMS, progress=False)
-    fb = embedded_features(VB, FB, _views(VB, FB), FEATURE_PARAMS, progress=False)
-    views = align_views(np.arange(n_yaw), np.zeros(n_yaw, dtype=np.int64), n_yaw, 1)
-    scores = alignment_scores(fa["match"][views], fa["foreground"][views], fb["match"][views], fb["foreground"][views])
+    # n_roll=2 has a roll-0 view (n_roll=1 would be roll -90), the one full runs align on
+    va, vb = _views(VA, FA, n_roll=2), _views(VB, FB, n_roll=2)
+    fa = embedded_features(VA, FA, va, FEATURE_PARAMS, progress=False)
+    fb = embedded_features(VB, FB, vb, FEATURE_PARAMS, progress=False)
+    views = align_views(va["yaw_index"], va["roll_index"], n_yaw, 2)
+    wks = FEATURE_PARAMS["embedded_n_descriptors"]  # the alignment descriptor, as run_vit_features stores it
+    scores = alignment_scores(fa["match"][views][..., :wks], fa["foreground"][views], fb["match"][views][..., :wks],
+                              fb["foreground"][views])
     assert choose_shift(scores) == (-k) % n_yaw

@@ -49,9 +49,11 @@ ADAPTERS = {
 
 
 def shrec07_class(shape: str) -> int:
-    """SHREC'07 watertight: 20 meshes per class, ids 1-20 are class 1, 21-40 class 2, ..."""
+    """SHREC'07 watertight class of a shape name (20 consecutive ids per class)."""
+    from .groundtruth import shrec07_class as class_of_id
+
     try:
-        return (int(shape) - 1) // 20 + 1
+        return class_of_id(int(shape))
     except ValueError:
         raise DatasetError(f"SHREC'07 shape names are integers, got '{shape}'") from None
 

@@ -202,8 +202,9 @@ def run_vit_features(views_path, intake_path, out_path, params: dict, threads: i
     a_views = align_views(views["yaw_index"], views["roll_index"], int(views["n_yaw"]), int(views["n_roll"]))
     if backend == "embedded":
         out = embedded_features(mesh["vertices"], mesh["faces"], views, params)
-        # Alignment uses the intrinsic WKS part only: the view-frame cues agree at every shift and
-        # blur the score (FAUST dev pairs: 6 of 8 exact with WKS alone, 5 of 8 with everything).
+        # Alignment uses the intrinsic WKS part only (first 20 FAUST dev pairs: 13 exact, 3 off by one,
+        # 4 wrong; bench/results/align.md). A scratch run with WKS + camera normal did better (16/2/2)
+        # and is the next thing to try.
         align = out["match"][a_views][..., : params["embedded_n_descriptors"]]
         rule = "coverage"
     else:

@@ -75,9 +75,8 @@ def non_manifold_vertices(n_vertices: int, F: np.ndarray) -> np.ndarray:
     linked through shared edges that contain the vertex.
     """
     m = len(F)
-    # incidences (vertex, face, the two other vertices of the face)
+    # incidences (vertex, the two other vertices of the face)
     vert = F.ravel()
-    face = np.repeat(np.arange(m), 3)
     other1 = F[:, [1, 2, 0]].ravel()
     other2 = F[:, [2, 0, 1]].ravel()
     # each incidence touches two "spoke" edges (vert, other1) and (vert, other2); incidences
@@ -91,8 +90,7 @@ def non_manifold_vertices(n_vertices: int, F: np.ndarray) -> np.ndarray:
     a = inc2[order][:-1][same]
     b = inc2[order][1:][same]
     graph = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(3 * m, 3 * m))
-    n_comp, labels = connected_components(graph, directed=False)
-    del face, n_comp
+    _, labels = connected_components(graph, directed=False)
     fans_per_vertex = np.zeros(n_vertices, dtype=np.int64)
     uniq = np.unique(np.stack([vert, labels], 1), axis=0)
     np.add.at(fans_per_vertex, uniq[:, 0], 1)

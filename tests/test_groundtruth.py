@@ -11,15 +11,7 @@ from nssm import groundtruth as gt
 from nssm.errors import DatasetError
 from nssm.meshio import read_mesh
 
-REPO = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def data_root():
-    root = REPO.parent / "shared" / "data"
-    if not (root / "faust_r").is_dir():
-        pytest.skip(f"development data not found at {root}")
-    return root
+from conftest import REPO  # noqa: E402
 
 
 def _write(path: Path, text: str) -> Path:
@@ -41,8 +33,8 @@ def _copy_corres(src_root: Path, dst_root: Path, names) -> Path:
 # ---------------------------------------------------------------- faust_r / tosca_noniso
 
 
-def test_faust_r_pair(data_root):
-    x, y, y_sym = gt.faust_r_gt(data_root / "faust_r", "tr_reg_002", "tr_reg_007", n_vertices_x=4999, n_vertices_y=5001)
+def test_faust_r_pair(shared_data):
+    x, y, y_sym = gt.faust_r_gt(shared_data / "faust_r", "tr_reg_002", "tr_reg_007", n_vertices_x=4999, n_vertices_y=5001)
     assert x.dtype == np.int64 and x.shape == y.shape == y_sym.shape == (5000,)
     # README: tr_reg_002.vts spans 1…4999, tr_reg_007 1…4998 and .sym 2…4998 (1-based)
     assert (x.min(), x.max()) == (0, 4998)
@@ -51,16 +43,16 @@ def test_faust_r_pair(data_root):
     assert (y != y_sym).mean() > 0.9
 
 
-def test_tosca_noniso_pair(data_root):
+def test_tosca_noniso_pair(shared_data):
     x, y, y_sym = gt.tosca_noniso_gt(
-        data_root / "tosca_noniso", "8_gorilla_01", "8_man_01", n_vertices_x=5000, n_vertices_y=5000
+        shared_data / "tosca_noniso", "8_gorilla_01", "8_man_01", n_vertices_x=5000, n_vertices_y=5000
     )
     assert x.shape == y.shape == y_sym.shape == (900,)
     assert (x.min(), x.max()) == (2, 4997) and (y.min(), y.max()) == (1, 4999)
 
 
-def test_vts_rejects_broken_files(data_root, tmp_path):
-    root = _copy_corres(data_root / "faust_r", tmp_path / "faust_r", ["tr_reg_000", "tr_reg_001"])
+def test_vts_rejects_broken_files(shared_data, tmp_path):
+    root = _copy_corres(shared_data / "faust_r", tmp_path / "faust_r", ["tr_reg_000", "tr_reg_001"])
     corres = root / "vtx_5k" / "corres"
     good = (corres / "tr_reg_001.vts").read_text().splitlines()
 
@@ -93,14 +85,14 @@ def test_vts_rejects_broken_files(data_root, tmp_path):
         gt.faust_r_gt(root, "tr_reg_000", "tr_reg_001", n_vertices_x=100)
 
 
-def test_tosca_row_count_is_900(data_root, tmp_path):
-    root = _copy_corres(data_root / "faust_r", tmp_path / "tosca", ["tr_reg_000", "tr_reg_001"])
+def test_tosca_row_count_is_900(shared_data, tmp_path):
+    root = _copy_corres(shared_data / "faust_r", tmp_path / "tosca", ["tr_reg_000", "tr_reg_001"])
     with pytest.raises(DatasetError, match="expected 900 rows, found 5000"):
         gt.tosca_noniso_gt(root, "tr_reg_000", "tr_reg_001")
 
 
-def test_tosca_bim_map(data_root, tmp_path):
-    archive = data_root / "tosca_noniso" / "vtx_5k" / "maps" / "BIM.zip"
+def test_tosca_bim_map(shared_data, tmp_path):
+    archive = shared_data / "tosca_noniso" / "vtx_5k" / "maps" / "BIM.zip"
     m = gt.read_tosca_bim_map(archive, "8_gorilla_01", "8_man_01", n_vertices_src=5000, n_vertices_tgt=5000)
     assert m.dtype == np.int64 and m.shape == (5000,)
     assert (m.min(), m.max()) == (49, 4999)  # README: 0-based, values 49…4999
@@ -120,8 +112,8 @@ def test_tosca_bim_map(data_root, tmp_path):
 # ---------------------------------------------------------------- shrec07
 
 
-def test_shrec07_class_from_readme_and_layout(data_root):
-    readme = data_root / "shrec07" / "README_watertight_shrec07.txt"
+def test_shrec07_class_from_readme_and_layout(shared_data):
+    readme = shared_data / "shrec07" / "README_watertight_shrec07.txt"
     for mesh_id in (1, 20, 21, 166, 205, 400):
         assert gt.shrec07_class(mesh_id, readme) == gt.shrec07_class(mesh_id)
     assert gt.shrec07_class(166) == 9 and gt.shrec07_class(21) == 2
@@ -129,8 +121,8 @@ def test_shrec07_class_from_readme_and_layout(data_root):
         gt.shrec07_class(401, readme)
 
 
-def test_shrec07_pair_and_symmetry(data_root):
-    root = data_root / "shrec07"
+def test_shrec07_pair_and_symmetry(shared_data):
+    root = shared_data / "shrec07"
     x, y, y_sym = gt.shrec07_gt(root, 1, 2, n_vertices_x=4706, n_vertices_y=10050)
     assert x.shape == y.shape == y_sym.shape == (36,)
     assert (x.min(), x.max(), y.min(), y.max()) == (348, 4698, 0, 10035)
@@ -150,9 +142,9 @@ def test_shrec07_pair_and_symmetry(data_root):
         gt.shrec07_gt(root, 1, 21)
 
 
-def test_shrec07_landmarks_match_mesh(data_root, tmp_path):
-    V, _ = read_mesh(data_root / "shrec07" / "Meshes" / "1.off")
-    src = data_root / "shrec07" / "Corrs" / "1.vts"
+def test_shrec07_landmarks_match_mesh(shared_data, tmp_path):
+    V, _ = read_mesh(shared_data / "shrec07" / "Meshes" / "1.off")
+    src = shared_data / "shrec07" / "Corrs" / "1.vts"
     ids = gt.read_shrec07_landmarks(src, V=V)
     assert ids[0] == 1836
     lines = src.read_text().splitlines()
@@ -171,8 +163,8 @@ def test_shrec07_landmarks_match_mesh(data_root, tmp_path):
         gt.read_shrec07_orbits(tmp_path / "Corrs" / "1.sym.info")
 
 
-def test_bim_result_parser(data_root, tmp_path):
-    path = data_root / "shrec07" / "bim" / "BenchResult_BlendedMap_1_to_2.txt"
+def test_bim_result_parser(shared_data, tmp_path):
+    path = shared_data / "shrec07" / "bim" / "BenchResult_BlendedMap_1_to_2.txt"
     res = gt.bim_benchmark_errors(path, n_landmarks=36)
     assert res["average"] == pytest.approx(0.0508213)
     assert res["errors"].shape == (36,) and res["errors"][0] == pytest.approx(0.0159765)
@@ -200,15 +192,15 @@ def test_bim_result_parser(data_root, tmp_path):
 # ---------------------------------------------------------------- shrec19
 
 
-def test_shrec19_pair(data_root):
-    x, y = gt.shrec19_gt(data_root / "shrec19", 1, 29, n_vertices_x=4706, n_vertices_y=12500)
+def test_shrec19_pair(shared_data):
+    x, y = gt.shrec19_gt(shared_data / "shrec19", 1, 29, n_vertices_x=4706, n_vertices_y=12500)
     assert x.shape == y.shape == (6890,) and x.dtype == np.int64
     assert (x.min(), x.max()) == (0, 4705)
     assert 3 <= y.min() and y.max() <= 12498  # the file spans 4…12499 (1-based)
 
 
-def test_shrec19_rejects_broken_files(data_root, tmp_path):
-    src = data_root / "shrec19" / "matches" / "FARMgt_txt" / "1_29.txt"
+def test_shrec19_rejects_broken_files(shared_data, tmp_path):
+    src = shared_data / "shrec19" / "matches" / "FARMgt_txt" / "1_29.txt"
     lines = src.read_text().splitlines()
     bad = _write(tmp_path / "1_29.txt", "\n".join(lines[:-1]) + "\n")
     with pytest.raises(DatasetError, match=r"1_29\.txt: expected 4706 rows \(one per vertex of the source shape\), found 4705"):

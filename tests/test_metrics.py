@@ -1,7 +1,6 @@
 """Tests of nssm.metrics: exact cases on a sphere, symmetric and flipped maps, geodesics vs exact,
 and ZoomOut on one FAUST pair as a sanity check of the whole Acc pipeline (marked slow)."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,15 +11,7 @@ from nssm import metrics as M
 from nssm.meshio import read_mesh
 from nssm.topology import face_areas
 
-REPO = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def data_root():
-    root = REPO.parent / "shared" / "data"
-    if not (root / "faust_r").is_dir():
-        pytest.skip(f"development data not found at {root}")
-    return root
+from conftest import REPO  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -31,9 +22,9 @@ def sphere():
 
 
 @pytest.fixture(scope="module")
-def faust(data_root):
+def faust(shared_data):
     """tr_reg_000 and tr_reg_001 with their GT rows (x on 000, y and y_sym on 001) and 000's self GT."""
-    root = data_root / "faust_r"
+    root = shared_data / "faust_r"
     Va, Fa = read_mesh(root / "vtx_5k" / "tr_reg_000.off")
     Vb, Fb = read_mesh(root / "vtx_5k" / "tr_reg_001.off")
     x, y, y_sym = gt.faust_r_gt(root, "tr_reg_000", "tr_reg_001", n_vertices_x=len(Va), n_vertices_y=len(Vb))

@@ -1,8 +1,10 @@
-"""Distil fuzzy matches into a seamless map ``h: [-1,1]^2 -> [-1,1]^2`` (surface = "pl").
+"""Distil fuzzy matches into a seamless map ``h: [-1,1]^2 -> [-1,1]^2``.
 
 The inter-surface map is ``f_B o h o P_A``: ``P_A`` is A's parameterisation (the SLIM ``uv``),
-``h`` a residual MLP (:class:`MapNet`), ``f_B`` the piecewise-linear inverse of B's
-parameterisation (:class:`nssm.surface.PLSurface`, no neural surface).
+``h`` a residual MLP (:class:`MapNet`), ``f_B`` either the piecewise-linear inverse of B's
+parameterisation (:class:`nssm.surface.PLSurface`, ``surface: pl``) or B's neural surface
+(:class:`nssm.neural_surface.FrozenSurface`, ``surface: neural``; the smoothness term then acts on
+the Jacobian of ``f_B o h o f_A^-1``, see :func:`surface_map_jacobian`).
 
 Orbifold of the square (``nssm.cut``): cone0 at a=(-1,1), cone1 at c=(1,-1), the centre cone
 at b=(1,1) and b'=(-1,-1). Top (x,1) is glued to left (-1,-x) by the rotation by -90 deg
@@ -248,7 +250,6 @@ class MapNet(nn.Module):
             y, t = self.act(z), dact(z) * (t + t2)
         o, to = lin(self.out, y, t)  # to: (2,N,2), to[k,n,i] = d h_i / d x_k
         return p + o, torch.eye(2, dtype=p.dtype, device=p.device) + to.permute(1, 2, 0)
-        return p + o, torch.eye(2, dtype=p.dtype, device=p.device) + to
 
 
 def map_jacobian(model: nn.Module, x: torch.Tensor, method: str = "analytic", eps: float = 1e-3) -> torch.Tensor:
@@ -365,12 +366,35 @@ class DistillResult:
     seconds: float
 
 
-def loss_terms(model, surf_b, p2d, q3d, x, x_nb, bp, bq, bpiv, bang, corners, jacobian="analytic") -> dict:
-    """The five unweighted loss terms (dict name -> scalar tensor) for one batch."""
+def surface_map_jacobian(model, surf_a, surf_b, x: torch.Tensor, eps: float = 1e-3) -> torch.Tensor:
+    """``(N,3,3)`` Jacobian of the surface-to-surface map ``f_B o warp o h o f_A^-1`` at ``f_A(x)``.
+
+    ``d(f_B o warp o h)/dx`` by central differences (the composition is continuous across the
+    seams, so the warp does not break the difference), times the pseudo-inverse of ``f_A``'s
+    Jacobian (frozen, no gradient): the map's differential on A's tangent plane, extended by 0
+    along A's normal.
+    """
+    e = torch.eye(2, dtype=x.dtype, device=x.device) * eps
+    y = surf_b(seamless_warp(model(torch.cat([x + e[0], x - e[0], x + e[1], x - e[1]])))).reshape(4, len(x), 3)
+    J_comp = torch.stack([(y[0] - y[1]) / (2 * eps), (y[2] - y[3]) / (2 * eps)], dim=2)  # (N,3,2)
+    with torch.no_grad():
+        pinv_a = torch.linalg.pinv(surf_a.jacobian(x).to(J_comp.dtype))  # (N,2,3)
+    return J_comp @ pinv_a
+
+
+def loss_terms(model, surf_b, p2d, q3d, x, x_nb, bp, bq, bpiv, bang, corners, jacobian="analytic",
+               surf_a=None) -> dict:
+    """The five unweighted loss terms (dict name -> scalar tensor) for one batch.
+
+    With ``surf_a`` (neural surfaces) the smoothness term compares Jacobians of the
+    surface-to-surface map (:func:`surface_map_jacobian`), otherwise those of ``h``.
+    """
     pred = surf_b(seamless_warp(model(p2d)))
     xs = torch.cat([x, x_nb])
     J = map_jacobian(model, xs, jacobian)
     det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+    if surf_a is not None:
+        J = surface_map_jacobian(model, surf_a, surf_b, xs)
     J0 = J[: len(x)].repeat(len(x_nb) // len(x), 1, 1)
     hb = model(torch.cat([bp, bq]))
     return {
@@ -415,6 +439,7 @@ def distill(
     progress: bool = True,
     model_config: MapNetConfig = MapNetConfig(),
     stop_at: int | None = None,
+    surfaces=None,
 ) -> DistillResult:
     """Fit ``h`` so that ``f_B(warp(h(P_A(src)))) ~ tgt`` under the fold/cone/seam/smooth terms.
 
@@ -423,12 +448,15 @@ def distill(
         checkpoint_path: written atomically every ``params.checkpoint_every`` iterations and
             at the end; when it exists, the run resumes from it (same result as uninterrupted).
         stop_at: return after this many iterations (checkpointed), as if killed there.
+        surfaces: ``(f_A, f_B)`` neural surfaces (:class:`nssm.neural_surface.FrozenSurface`) for
+            ``surface: neural``; None maps against B's exact piecewise-linear layout.
     Raises:
         DistillNaNError: a loss term became NaN/inf (names the iteration and the term).
     """
     t_start = time.perf_counter()
     dtype = torch.float32
-    surf_b = PLSurface(cut_b.uv, cut_b.faces, cut_b.xyz)
+    surf_a, surf_b = surfaces if surfaces is not None else (None, PLSurface(cut_b.uv, cut_b.faces, cut_b.xyz))
+    surface_kind = "pl" if surfaces is None else "neural"
     p2d_np, q3d_np = match_points(cut_a, cut_b, matches)
     p2d, q3d = torch.as_tensor(p2d_np, dtype=dtype), torch.as_tensor(q3d_np, dtype=dtype)
     corners = torch.tensor(CORNERS, dtype=dtype)
@@ -449,6 +477,7 @@ def distill(
             and ck["params"] == dataclasses.asdict(params)
             and ck["model_config"] == dataclasses.asdict(model_config)
             and ck["n_matches"] == len(p2d)
+            and ck.get("surface", "pl") == surface_kind
         )
         if not same:
             raise DistillError(
@@ -476,6 +505,7 @@ def distill(
             "seed": seed,
             "params": dataclasses.asdict(params),
             "n_matches": len(p2d),
+            "surface": surface_kind,
             "losses": {k: np.asarray(v) for k, v in curves.items()},
         }
 
@@ -506,7 +536,8 @@ def distill(
         x_nb = x.repeat(params.n_neighbours, 1)
         x_nb = (x_nb + params.neighbour_sigma * torch.randn(x_nb.shape, generator=gen, dtype=dtype)).clamp(-1, 1)
         bp, bq, bpiv, bang = sample_boundary_twins(params.n_boundary, gen, dtype)
-        terms = loss_terms(model, surf_b, p2d[batch], q3d[batch], x, x_nb, bp, bq, bpiv, bang, corners, params.jacobian)
+        terms = loss_terms(model, surf_b, p2d[batch], q3d[batch], x, x_nb, bp, bq, bpiv, bang, corners, params.jacobian,
+                            surf_a=surf_a)
         for name, value in terms.items():
             if not torch.isfinite(value):
                 raise DistillNaNError(it, name, float(value.detach()))

@@ -1,8 +1,9 @@
 """The distill-map stage: the seamless map h distilled from the fuzzy matches, and the final
 dense maps P_B o h o P_A^-1 (A -> B) and its pull-back (B -> A), around :mod:`nssm.distill`.
 
-``surface: pl`` (the default) maps against B's exact piecewise-linear parameterisation; the
-neural-surface variant (stages overfit-fA / overfit-fB) has not landed yet.
+``surface: pl`` (the default) maps against B's exact piecewise-linear parameterisation;
+``surface: neural`` against the neural surface f_B of stage overfit-fB (f_A of overfit-fA enters the
+smoothness term). Either way the final maps go through the exact piecewise-linear layouts.
 """
 
 from __future__ import annotations
@@ -13,9 +14,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import StageNotImplementedError
+from .errors import NssmError
 
 log = logging.getLogger(__name__)
+
+
+
+class SurfaceInputError(NssmError):
+    """surface: neural without the neural-surface artifacts."""
+
 
 LOSS_TERMS = ("matches", "fold", "cones", "seamless", "smooth", "total")
 
@@ -42,19 +49,29 @@ def distill_params(params: dict):
     )
 
 
+def _surfaces(params: dict, surface_a_path, surface_b_path):
+    """``None`` for surface: pl; ``(f_A, f_B)`` frozen neural surfaces for surface: neural."""
+    if params["surface"] == "pl":
+        return None
+    if surface_a_path is None or surface_b_path is None:
+        raise SurfaceInputError(
+            "distill_map.surface is neural: give the overfit-fA and overfit-fB artifacts (--surface-a, --surface-b)"
+        )
+    from .neural_surface import FrozenSurface
+    from .stage_overfit import read_surface
+
+    return FrozenSurface(read_surface(surface_a_path, "A")), FrozenSurface(read_surface(surface_b_path, "B"))
+
+
 def run_distill_map(cut_a_path, cut_b_path, matches_path, out_path, params: dict, threads: int = 1,
-                    code_fingerprint: str = "") -> dict:
+                    code_fingerprint: str = "", surface_a_path=None, surface_b_path=None) -> dict:
     import torch
 
     from .artifact import StageClock, read_artifact, write_artifact
     from .distill import distill, extract_maps
 
-    if params["surface"] != "pl":
-        raise StageNotImplementedError(
-            "distill-map with surface: neural is not implemented yet (stages overfit-fA/overfit-fB have not "
-            "landed); use distill_map.surface: pl"
-        )
     clock = StageClock()
+    surfaces = _surfaces(params, surface_a_path, surface_b_path)
     torch.set_num_threads(threads)
     cut_a, art_a = _side(cut_a_path)
     cut_b, art_b = _side(cut_b_path)
@@ -63,7 +80,8 @@ def run_distill_map(cut_a_path, cut_b_path, matches_path, out_path, params: dict
     # The checkpoint sits beside the artifact; Snakemake does not own it, so it survives a killed
     # job and the rerun resumes from it (same result as an uninterrupted run with the same seed).
     checkpoint = Path(out_path).with_name(Path(out_path).name + ".checkpoint")
-    result = distill(cut_a, cut_b, matches, distill_params(params), seed=params["seed"], checkpoint_path=checkpoint)
+    result = distill(cut_a, cut_b, matches, distill_params(params), seed=params["seed"], checkpoint_path=checkpoint,
+                     surfaces=surfaces)
     n_a = int(art_a["vertex_origin"].max()) + 1
     n_b = int(art_b["vertex_origin"].max()) + 1
     maps = extract_maps(result.model, cut_a, cut_b, n_a, n_b)
@@ -76,8 +94,9 @@ def run_distill_map(cut_a_path, cut_b_path, matches_path, out_path, params: dict
     stats = {k: int(maps[k]) for k in ("n_flipped", "n_overlap", "n_unlocated", "n_warped")}
     write_artifact(
         out_path, "distill-map", arrays, params=params, seed=params["seed"],
-        inputs={"cut_a": cut_a_path, "cut_b": cut_b_path, "matches": matches_path},
-        attrs={**stats, "surface": "pl", "iterations": int(result.iterations), "train_seconds": float(result.seconds),
+        inputs={"cut_a": cut_a_path, "cut_b": cut_b_path, "matches": matches_path,
+                **({"surface_a": surface_a_path, "surface_b": surface_b_path} if surfaces else {})},
+        attrs={**stats, "surface": params["surface"], "iterations": int(result.iterations), "train_seconds": float(result.seconds),
                "h_config_json": json.dumps(result.model_config.__dict__)},
         code_fingerprint=code_fingerprint, clock=clock,
     )

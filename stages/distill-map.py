@@ -14,12 +14,15 @@ STAGE, SECTION = "distill-map", "distill_map"
 parser = stage_parser(STAGE, __doc__, SECTION)
 add_io(parser, {"cut_a": "cut-slim artifact of A", "cut_b": "cut-slim artifact of B",
                 "matches": "lift-matches artifact of the pair"}, {"out": "distill-map artifact (.h5)"})
+parser.add_argument("--surface-a", type=Path, metavar="PATH", help="overfit-fA artifact (surface: neural only)")
+parser.add_argument("--surface-b", type=Path, metavar="PATH", help="overfit-fB artifact (surface: neural only)")
 
 
 def work(args, params, fingerprint):
     from nssm.stage_distill import run_distill_map
 
-    run_distill_map(args.cut_a, args.cut_b, args.matches, args.out, params, args.threads, fingerprint)
+    run_distill_map(args.cut_a, args.cut_b, args.matches, args.out, params, args.threads, fingerprint,
+                    args.surface_a, args.surface_b)
 
 
 if __name__ == "__main__":

@@ -22,21 +22,23 @@ def test_every_stage_has_help_naming_inputs_outputs_parameters(stage):
 
 
 def test_unimplemented_stage_fails_loudly_and_writes_nothing(tmp_path):
-    pending = [s for s in STAGES if "not_implemented(" in (REPO / "stages" / f"{s}.py").read_text()]
-    if not pending:
-        pytest.skip("every stage is implemented")
-    stage = pending[0]
-    help_text = subprocess.run([sys.executable, REPO / "stages" / f"{stage}.py", "--help"], capture_output=True,
-                               text=True).stdout
-    # pass a dummy path for every required PATH option
-    options = sorted(set(part.split()[0] for part in help_text.split("--")[1:] if " PATH" in part.split("\n")[0]))
-    argv = [arg for opt in options for arg in (f"--{opt}", str(tmp_path / f"{opt}.h5"))]
-    if "--side" in help_text:
-        argv += ["--side", "A"]
-    out = subprocess.run([sys.executable, REPO / "stages" / f"{stage}.py", *argv], capture_output=True, text=True)
+    """Every stage has landed; the not-implemented path stays for new stages: exit 3, nothing written."""
+    script = tmp_path / "pending-stage.py"
+    script.write_text(
+        "import sys\n"
+        f"sys.path.insert(0, {str(REPO)!r})\n"
+        "from nssm.cli import add_io, not_implemented, run_stage, stage_parser\n"
+        "parser = stage_parser('distill-map', 'a stage that has not landed', 'distill_map')\n"
+        "add_io(parser, {'cut_a': 'x'}, {'out': 'y'})\n"
+        "sys.exit(run_stage('distill-map', __file__, parser, 'distill_map', not_implemented('distill-map', 'X')))\n"
+    )
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    out = subprocess.run([sys.executable, script, "--cut-a", str(tmp_path / "a.h5"), "--out", str(out_dir / "o.h5")],
+                         capture_output=True, text=True)
     assert out.returncode == 3, out.stderr
-    assert f"stage {stage} is not implemented yet" in out.stderr
-    assert not list(tmp_path.iterdir())
+    assert "stage distill-map is not implemented yet" in out.stderr
+    assert not list(out_dir.iterdir())
 
 
 def test_intake_stage_reports_bad_input_without_traceback(tmp_path):

@@ -7,8 +7,8 @@ default 20 x 10 grid) and featurised with the embedded backend; ``alignment_scor
 unrotated shape and ``choose_shift`` must give ``-k mod n_yaw``.
 (b) Co-aligned dev pairs (FAUST registrations share one pose frame): the expected shift is 0.
 
-As ``run_vit_features`` does, alignment uses only the first ``embedded_n_descriptors`` columns
-(the WKS part) of the embedded descriptors. Prints a markdown table and writes it (with the command
+As ``run_vit_features`` does, alignment uses the WKS and camera-normal columns of the embedded
+descriptors (``embedded_align_columns``). Prints a markdown table and writes it (with the command
 line) to ``--out``.
 
     python bench/bench_align.py [--shapes tr_reg_010 tr_reg_020] [--pairs 20] [--resolution 448]
@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 
 from nssm.config import section_defaults  # noqa: E402
 from nssm.errors import InputMeshError  # noqa: E402
-from nssm.features import align_views, embedded_features  # noqa: E402
+from nssm.features import align_views, embedded_align_columns, embedded_features  # noqa: E402
 from nssm.intake import intake_mesh  # noqa: E402
 from nssm.matching import alignment_scores, choose_shift  # noqa: E402
 from nssm.meshio import read_mesh  # noqa: E402
@@ -54,7 +54,7 @@ def align_descriptors(V, F, rp: dict, fp: dict, R_align: np.ndarray) -> tuple[np
     views = {"face_id": face_id, "rotation": R_align, "resolution": rp["resolution"], "yfov_deg": rp["yfov_deg"],
              "camera_distance": rp["camera_distance"]}
     out = embedded_features(V, F, views, fp, progress=False)
-    return out["match"][..., : fp["embedded_n_descriptors"]], out["foreground"]
+    return out["match"][..., embedded_align_columns(fp)], out["foreground"]
 
 
 def classify(found: int, expected: int, n: int) -> str:
@@ -142,14 +142,14 @@ def main() -> None:
     t_b = time.perf_counter() - t_b
 
     # ---------------------------------------------------------------- report
-    lines.append("# Alignment benchmark (embedded backend, WKS columns only)")
+    lines.append("# Alignment benchmark (embedded backend, WKS + camera-normal columns)")
     lines.append("")
     lines.append("```")
     lines.append("python " + " ".join(shlex.quote(a) for a in sys.argv))
     lines.append("```")
     lines.append("")
-    lines.append(f"Resolution {args.resolution} px, {n_yaw} yaws (step {step:g} deg), align descriptors = first "
-                 f"{fp['embedded_n_descriptors']} columns (WKS) of the embedded features, as run_vit_features. "
+    lines.append(f"Resolution {args.resolution} px, {n_yaw} yaws (step {step:g} deg), align descriptors = WKS + "
+                 f"camera-normal columns of the embedded features (embedded_align_columns), as run_vit_features. "
                  f"Only the alignment views are rendered (face ids; rotations of the views align_views picks on the "
                  f"default {n_yaw} x {n_roll} grid).")
     lines.append("")

@@ -97,6 +97,16 @@ def wave_kernel_signature(V, F, n_eigenpairs: int, n_energies: int) -> np.ndarra
     return wks / np.linalg.norm(wks, axis=1, keepdims=True)
 
 
+def embedded_align_columns(params: dict) -> slice:
+    """Columns of the embedded descriptor used for alignment: WKS + camera-frame normal.
+
+    The silhouette-relative position is left out: it is the same for front and back views of a
+    left/right symmetric shape. Measured on the first 20 co-aligned FAUST dev pairs (exact /
+    off-by-one / wrong, bench/results/align.md): WKS only 13/3/4, WKS + normal 16/2/2, all columns 15/3/2.
+    """
+    return slice(0, int(params["embedded_n_descriptors"]) + 3)
+
+
 def embedded_features(V, F, views: dict, params: dict, progress: bool = True) -> dict:
     """Embedded backend: WKS + camera-frame normal + silhouette-relative position per patch.
 
@@ -201,11 +211,11 @@ def run_vit_features(views_path, intake_path, out_path, params: dict, threads: i
     backend = resolve_backend(params, root)
     a_views = align_views(views["yaw_index"], views["roll_index"], int(views["n_yaw"]), int(views["n_roll"]))
     if backend == "embedded":
-        out = embedded_features(mesh["vertices"], mesh["faces"], views, params)
-        # Alignment uses the intrinsic WKS part only (first 20 FAUST dev pairs: 13 exact, 3 off by one,
-        # 4 wrong; bench/results/align.md). A scratch run with WKS + camera normal did better (16/2/2)
-        # and is the next thing to try.
-        align = out["match"][a_views][..., : params["embedded_n_descriptors"]]
+        try:
+            out = embedded_features(mesh["vertices"], mesh["faces"], views, params)
+        except FeatureError as exc:
+            raise FeatureError(f"{views_path}: {exc}") from exc
+        align = out["match"][a_views][..., embedded_align_columns(params)]
         rule = "coverage"
     else:
         onnx = Path(params["onnx_path"])
@@ -216,7 +226,8 @@ def run_vit_features(views_path, intake_path, out_path, params: dict, threads: i
         rule = "pca"
     empty = np.flatnonzero(~out["foreground"].any(axis=(1, 2)))
     if len(empty):
-        log.warning("%d of %d views have no foreground patch (first: view %d)", len(empty), len(out["foreground"]),
+        log.warning("%s: %d of %d views have no foreground patch (first: view %d)", views_path, len(empty),
+                    len(out["foreground"]),
                     empty[0])
     gh, gw = out["foreground"].shape[1:]
     write_artifact(

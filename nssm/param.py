@@ -112,7 +112,8 @@ def tutte_embedding(F: np.ndarray, n_vertices: int, b: np.ndarray, bc: np.ndarra
     (Floater), but uniform Tutte crushes protrusions far from the cut (limbs) exponentially,
     below double precision: 2-3 reweightings lift the smallest triangles of FAUST humans from
     0 (degenerate, sometimes flipped by rounding) to ~1e-14. Iterations stop once the smallest UV
-    triangle exceeds ``min_relative_area`` times the mean.
+    triangle exceeds ``min_relative_area`` times the mean; the iterate with the fewest flipped, then
+    the least crushed, triangles is returned.
 
     Args: ``F (m,3) int64``, fixed vertices ``b (k,) int64`` at ``bc (k,2) float64``.
     Returns ``uv (n,2) float64``.
@@ -131,16 +132,22 @@ def tutte_embedding(F: np.ndarray, n_vertices: int, b: np.ndarray, bc: np.ndarra
         for k in range(3):
             np.add.at(ring3, F[:, k], area3)
         ring3 /= ring3.sum()
+    best, best_key = None, None
     for iteration in range(reweight_iterations + 1):
         W = sp.coo_matrix((w, (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
         L = (sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W).tocsr()
         uv = np.zeros((n, 2))
         uv[b] = bc
         uv[fi] = splu(L[fi][:, fi].tocsc()).solve(-L[fi][:, b] @ bc)
-        if V is None or iteration == reweight_iterations:
-            break
+        if V is None:
+            return uv
         area2 = signed_areas(uv, F)
-        if area2.min() > min_relative_area * SQUARE_AREA / len(F):
+        # Rounding can flip crushed triangles and a reweighting can make that worse (SHREC'07 284:
+        # 0 flips after 2 reweightings, 11 after 10), so the least-flipped, then least-crushed, iterate wins.
+        key = (int((area2 <= 0).sum()), -float(area2.min()))
+        if best_key is None or key < best_key:
+            best, best_key = uv, key
+        if iteration == reweight_iterations or area2.min() > min_relative_area * SQUARE_AREA / len(F):
             break
         ring2 = np.zeros(n)
         for k in range(3):
@@ -150,7 +157,7 @@ def tutte_embedding(F: np.ndarray, n_vertices: int, b: np.ndarray, bc: np.ndarra
         sigma = np.clip(sigma / np.median(sigma), 1e-8, 1e8)  # one step may not over-correct wildly
         w = w / sigma[e[:, 1]]
         w /= w.max()
-    return uv
+    return best
 
 
 class _Jacobians:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from nssm.config import section_defaults
-from nssm.features import align_views, embedded_features, patch_centres, resolve_backend
+from nssm.features import align_views, embedded_align_columns, embedded_features, patch_centres, resolve_backend
 from nssm.intake import intake_mesh
 from nssm.matching import alignment_scores, best_buddies, choose_shift, match_view
 from nssm.meshio import read_mesh
@@ -88,7 +88,7 @@ def test_embedded_alignment_recovers_a_known_yaw(k):
     fa = embedded_features(VA, FA, va, FEATURE_PARAMS, progress=False)
     fb = embedded_features(VB, FB, vb, FEATURE_PARAMS, progress=False)
     views = align_views(va["yaw_index"], va["roll_index"], n_yaw, 2)
-    wks = FEATURE_PARAMS["embedded_n_descriptors"]  # the alignment descriptor, as run_vit_features stores it
-    scores = alignment_scores(fa["match"][views][..., :wks], fa["foreground"][views], fb["match"][views][..., :wks],
+    cols = embedded_align_columns(FEATURE_PARAMS)  # the alignment descriptor, as run_vit_features stores it
+    scores = alignment_scores(fa["match"][views][..., cols], fa["foreground"][views], fb["match"][views][..., cols],
                               fb["foreground"][views])
     assert choose_shift(scores) == (-k) % n_yaw

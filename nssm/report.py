@@ -23,15 +23,28 @@ def _seconds(tsv: Path) -> float:
         return math.nan
 
 
-def collect(results_dir, dataset: str, pairs, methods) -> list[dict]:
-    from .artifact import read_artifact
-    from .errors import ArtifactError
+def collect(results_dir, dataset: str, pairs, methods, stored: dict | None = None) -> list[dict]:
+    """One row per pair: each method's Acc / Acc_sym / Bij / Inv (or its error) and the seconds of ours.
 
+    ``stored`` maps a method to ``f(src, tgt) -> {"acc", "acc_sym", "bij", "inv", ...}`` for baselines
+    read from results stored with the dataset instead of an evaluate artifact (SHREC'07's BIM errors);
+    an :class:`NssmError` it raises becomes the row's error.
+    """
+    from .artifact import read_artifact
+    from .errors import ArtifactError, NssmError
+
+    stored = stored or {}
     base = Path(results_dir) / dataset
     rows = []
     for src, tgt in pairs:
         row = {"pair": f"{src} -> {tgt}"}
         for method in methods:
+            if method in stored:
+                try:
+                    row[method] = stored[method](src, tgt)
+                except NssmError as exc:
+                    row[method] = {"error": str(exc)}
+                continue
             path = base / "pairs" / src / tgt / f"evaluate-{method}.h5"
             try:
                 art = read_artifact(path, "evaluate", fields=["errors"])
@@ -43,6 +56,22 @@ def collect(results_dir, dataset: str, pairs, methods) -> list[dict]:
         row["seconds_shapes"] = sum(_seconds(bench / "shapes" / s / f"{st}.tsv") for s in (src, tgt) for st in SHAPE_STAGES)
         rows.append(row)
     return rows
+
+
+def stored_readers(adapter_name: str, root, methods) -> dict:
+    """The ``stored`` argument of :func:`collect` for a dataset: BIM's stored SHREC'07 errors, if listed."""
+    from .baseline_bim import bim_result_path, stored_bim_errors, stored_result_baselines
+
+    readers = {}
+    if "bim" in stored_result_baselines(adapter_name, methods):
+        def bim(src, tgt):
+            result = stored_bim_errors(bim_result_path(adapter_name, root, src, tgt))
+            return {"acc": result["acc"], "acc_sym": math.nan, "bij": math.nan, "inv": math.nan,
+                    "acc_flip": result["acc_flip"], "errors": result["errors"], "errors_flip": result["errors_flip"],
+                    "stored": True}
+
+        readers["bim"] = bim
+    return readers
 
 
 def _fmt(x) -> str:

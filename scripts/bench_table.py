@@ -13,7 +13,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 def main():
     from nssm.datasets import read_pairs
-    from nssm.report import collect, markdown_table
+    from nssm.report import collect, markdown_table, stored_readers
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--results", type=Path, default=Path("results"))
@@ -22,8 +22,11 @@ def main():
     parser.add_argument("--limit", type=int, default=0)
     parser.add_argument("--methods", nargs="+", default=["nssm", "zoomout"])
     parser.add_argument("--out", type=Path)
+    parser.add_argument("--adapter", help="dataset adapter: with --root, lets stored baselines (SHREC'07 BIM) be read")
+    parser.add_argument("--root", type=Path, help="dataset folder (for stored baseline results)")
     args = parser.parse_args()
-    rows = collect(args.results, args.dataset, read_pairs(args.pairs, args.limit), args.methods)
+    stored = stored_readers(args.adapter, args.root, args.methods) if args.adapter and args.root else {}
+    rows = collect(args.results, args.dataset, read_pairs(args.pairs, args.limit), args.methods, stored=stored)
     table = f"# {args.dataset}: {len(rows)} pairs\n\n" + markdown_table(rows, args.methods)
     print(table)
     if args.out:

@@ -18,7 +18,8 @@ add_io(
      "map": "artifact holding the dense maps (distill-map or baseline-*)"},
     {"out": "evaluate artifact (.h5)"},
 )
-parser.add_argument("--map-stage", default="distill-map", help="stage that wrote --map (distill-map, baseline-zoomout)")
+parser.add_argument("--map-stage", default="distill-map",
+                    help="stage that wrote --map (distill-map, baseline-zoomout, baseline-icp, baseline-bim)")
 parser.add_argument("--adapter", required=True, help="dataset adapter (ground-truth format): toy, faust_r, shrec07, ...")
 parser.add_argument("--dataset-root", type=Path, required=True, help="dataset folder")
 parser.add_argument("--src", required=True, help="source shape name")

@@ -2,7 +2,8 @@
 # Rules live in workflow/rules/, one file per phase; every stage is a script in stages/.
 # Targets: all (ours and the baselines on the pairs of the datasets named by `run`), demo (the
 # bundled toy pair), bench (all, then the results table), baselines (only the baselines' evaluations),
-# matches (fuzzy matches only), intake_all.
+# matches (fuzzy matches only), layouts (cones and cut+SLIM layouts only), intake_all,
+# report (all, then one static HTML page per run: results/bench/<run>.html).
 
 configfile: "config.yaml"
 
@@ -14,12 +15,19 @@ include: "workflow/rules/parameterisation.smk"
 include: "workflow/rules/maps.smk"
 include: "workflow/rules/evaluation.smk"
 include: "workflow/rules/figures.smk"
+include: "workflow/rules/report.smk"
+
+
+# Python `run:` rules that only collect tables: on a cluster they run in the main process, not as jobs.
+localrules:
+    bench,
+    report,
 
 
 rule all:
     input:
         all_pair_outputs("evaluate-nssm"),
-        [all_pair_outputs(f"evaluate-{method}") for method in config["baselines"]],
+        all_baseline_outputs(),
     default_target: True
 
 
@@ -30,34 +38,41 @@ rule demo:
 
 rule baselines:
     input:
-        [all_pair_outputs(f"evaluate-{method}") for method in config["baselines"]],
+        all_baseline_outputs(),
 
 
 rule bench:
     # One command for a dataset's dev list end to end:  snakemake --cores 2 bench --config run=faust_r
-    # (--keep-going lets the table list failed pairs with their errors)
+    # (Snakemake skips it when a pair failed; `report` is the target that lists failed pairs with their errors)
     input:
         all_pair_outputs("evaluate-nssm"),
-        [all_pair_outputs(f"evaluate-{method}") for method in config["baselines"]],
+        all_baseline_outputs(),
     output:
         table=RES + "/bench/batch-" + config["run"].replace(",", "+") + ".md",
     params:
         script=str(REPO / "scripts" / "bench_table.py"),
-        methods=" ".join(["nssm"] + list(config["baselines"])),
-        sets=[(name, str(_repo_path(config["datasets"][name]["pairs"])), config["datasets"][name]["limit"])
+        sets=[(name, str(_repo_path(config["datasets"][name]["pairs"])), config["datasets"][name]["limit"],
+               " ".join(report_methods(name)), config["datasets"][name]["adapter"], str(dataset_root(name)))
               for name in run_datasets(config)],
     run:
-        for name, pairs, limit in params.sets:
+        for name, pairs, limit, methods, adapter_name, root in params.sets:
             shell(
                 "{PYTHON} {params.script} --results {RES} --dataset {name} --pairs {pairs} --limit {limit}"
-                " --methods {params.methods} --out {RES}/bench/{name}.md"
+                " --methods {methods} --adapter {adapter_name} --root {root} --out {RES}/bench/{name}.md"
             )
-        shell("cat " + " ".join(f"{RES}/bench/{name}.md" for name, _, _ in params.sets) + " > {output.table}")
+        shell("cat " + " ".join(f"{RES}/bench/{s[0]}.md" for s in params.sets) + " > {output.table}")
 
 
 rule matches:
     input:
         all_pair_outputs("lift-matches"),
+
+
+rule layouts:
+    # cones and both cut+SLIM layouts of every pair (the parameterisation benchmark's input)
+    input:
+        all_pair_outputs("cut-slim-A"),
+        all_pair_outputs("cut-slim-B"),
 
 
 rule figures:

@@ -4,7 +4,7 @@
 
 run: toy
 results: results
-baselines: [zoomout]
+baselines: [zoomout, icp, bim]   # bim only where the dataset ships its results (tosca_noniso, shrec07)
 
 datasets:
   toy:
@@ -80,13 +80,21 @@ cut_slim:
   slim_soft_p: 1.0e+8
 
 overfit:
-  hidden: 256
-  blocks: 8
-  iterations: 20000
-  batch: 2048
-  lr: 1.0e-4
+  hidden: 64
+  blocks: 2
+  fourier_octaves: 0
+  grid_levels: 5
+  grid_base: 16
+  grid_max: 256
+  grid_features: 4
+  iterations: 500
+  batch: 1024
+  lr: 1.0e-2
   normal_weight: 1.0e-3
   seam_weight: 0.1
+  early_stop_error: 0.002
+  check_every: 250
+  checkpoint_every: 250
   seed: 0
 
 distill_map:
@@ -114,3 +122,9 @@ evaluate:
   symmetric: true
   curve_max: 0.5
   curve_steps: 101
+
+baseline_icp:
+  use_alignment: true
+  scale: false
+  max_iterations: 50
+  threshold: 1.0e-7

@@ -198,6 +198,34 @@ def read_artifact(path, stage: str, fields: list[str] | None = None) -> Artifact
     return Artifact(path=path, stage=stage, arrays=arrays, attrs=attrs, params=params, inputs=inputs)
 
 
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def damage(path) -> str | None:
+    """Why the HDF5 file at ``path`` cannot be a complete artifact, or None when it can.
+
+    Cheap (opens the file and reads one attribute): empty, truncated (HDF5 refuses a file shorter
+    than its superblock says), unreadable, or without ``nssm_complete`` (interrupted). A file that
+    is not HDF5 at all gets None: it is foreign, not damaged, and :func:`read_artifact` refuses it.
+    """
+    import h5py
+
+    path = Path(path)
+    with open(path, "rb") as fh:
+        head = fh.read(len(HDF5_SIGNATURE))
+    if not head:
+        return "empty file"
+    if head != HDF5_SIGNATURE:
+        return "truncated inside the HDF5 signature" if HDF5_SIGNATURE.startswith(head) else None
+    try:
+        with h5py.File(path, "r") as h5:
+            if not bool(h5.attrs.get("nssm_complete", False)):
+                return "incomplete (the writing stage was interrupted)"
+    except OSError as exc:
+        return f"truncated or corrupt ({exc})"
+    return None
+
+
 def _layout(stage: str, path: Path) -> Layout:
     try:
         return LAYOUTS[stage]

@@ -83,8 +83,13 @@ def add_io(parser: argparse.ArgumentParser, inputs: dict[str, str], outputs: dic
 def _limit_threads(threads: int) -> None:
     import os
 
-    # Numeric libraries read these at import; set them before anything heavy is imported.
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    # Numeric libraries read these at import; set them before anything heavy is imported. torch takes
+    # its intra-op threads from OMP_NUM_THREADS, libigl's parallel_for (SLIM, ...) from IGL_NUM_THREADS
+    # (else every core of the node, whatever the job was given); onnxruntime is told explicitly
+    # (nssm.dinov2). embree's TBB pool still spawns one worker per core, but they stay idle: rays
+    # are traced one call at a time from Python.
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS",
+                "IGL_NUM_THREADS"):
         os.environ[var] = str(threads)
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(threads)

@@ -31,8 +31,8 @@ STAGES = (
     "evaluate",
 )
 
-# Baselines computed in the same DAG and evaluated by the same code (see nssm/baselines.py).
-BASELINE_STAGES = ("baseline-zoomout",)
+# Baselines computed in the same DAG and evaluated by the same code (nssm/baselines.py, baseline_icp.py, baseline_bim.py).
+BASELINE_STAGES = ("baseline-zoomout", "baseline-icp", "baseline-bim")
 
 
 @dataclass(frozen=True)
@@ -145,6 +145,42 @@ _register(
         doc="One per pair. ZoomOut (pyFM): WKS-fitted 4x4 functional map refined to 50x50, both directions.",
         fields=DENSE_MAP_FIELDS,
         attrs=(("seconds_ab", "time of the A->B map"), ("seconds_ba", "time of the B->A map")),
+    )
+)
+
+_register(
+    Layout(
+        stage="baseline-icp",
+        doc=(
+            "One per pair. Nearest neighbour after our alignment: A rotated about +Y by the align artifact's "
+            "`yaw_deg_of_b` (B is A rotated by it), registered to B's vertices by rigid ICP (trimesh; rotation + "
+            "translation, + a uniform scale with `scale`), then every vertex of A to its closest point on B and "
+            "every vertex of B to its closest point on registered A."
+        ),
+        fields=DENSE_MAP_FIELDS + (
+            Field("transform", "float64", (4, 4), "[registered A, 1] = transform @ [A, 1] (the alignment yaw included)"),
+        ),
+        attrs=(
+            ("yaw_deg", "the alignment yaw applied first (0 with use_alignment false)"),
+            ("shift", "the align artifact's shift"),
+            ("scale", "uniform scale of the transform (1 without scale)"),
+            ("cost", "ICP's final mean squared distance to the matched points"),
+            ("distance_aligned", "mean distance of A's vertices to B's nearest vertex after the alignment alone"),
+            ("distance_registered", "the same after ICP"),
+        ),
+    )
+)
+
+_register(
+    Layout(
+        stage="baseline-bim",
+        doc=(
+            "One per pair, only for datasets that ship BIM's dense maps (TOSCA non-isometric: "
+            "`vtx_5k/maps/BIM.zip`). BIM's stored vertex maps `BIM/<src>_<tgt>.map` and `BIM/<tgt>_<src>.map`, "
+            "translated from the mesh files' numbering to intake numbering, as dense maps onto vertices."
+        ),
+        fields=DENSE_MAP_FIELDS,
+        attrs=(("src", "source shape"), ("tgt", "target shape"), ("members", "the archive members read")),
     )
 )
 
@@ -318,12 +354,43 @@ _register(
 )
 
 
+for _side in ("A", "B"):
+    _register(
+        Layout(
+            stage=f"overfit-f{_side}",
+            doc=(
+                f"One per pair (`overfit-f{_side}.h5`, only with `distill_map.surface: neural`). The neural surface "
+                f"f_{_side}: [-1,1]^2 -> {_side}, a residual MLP overfitted to cut-slim-{_side}'s layout (position, "
+                "normal and seam-twin losses), its loss curves and its fidelity. Distances are in units of "
+                "sqrt(area) (xyz of cut-slim has area 4)."
+            ),
+            fields=(
+                Field("weights", "float32", ("p",), "parameters of f, flattened in module order"),
+                Field("loss_position", "float64", ("it",), "squared position error per iteration"),
+                Field("loss_normal", "float64", ("it",), "squared normal error per iteration"),
+                Field("loss_seam", "float64", ("it",), "squared seam-twin error per iteration"),
+                Field("loss_total", "float64", ("it",), "weighted total per iteration"),
+                Field("check_error", "float64", ("c",), "validation position error at each check"),
+                Field("check_iteration", "int64", ("c",), "iteration of each check"),
+            ),
+            attrs=(
+                ("side", "A or B"),
+                ("config_json", "NeuralSurfaceConfig, to rebuild f from weights"),
+                ("fidelity_json", "position / surface / normal / seam errors (mean, max) of the trained f"),
+                ("iterations", "iterations run"),
+                ("stopped_early", "the validation error reached early_stop_error"),
+            ),
+        )
+    )
+
+
 _register(
     Layout(
         stage="distill-map",
         doc=(
             "One per pair. The seamless map h of the square, distilled from the fuzzy matches against B's exact "
-            "piecewise-linear parameterisation (surface: pl), and the final dense maps: A -> B is P_B o h o P_A^-1 "
+            "piecewise-linear parameterisation (surface: pl) or B's neural surface (surface: neural, attr `surface`), "
+            "and the final dense maps (always through the exact layouts): A -> B is P_B o h o P_A^-1 "
             "(each vertex of A through h, warped into the square, located in B's layout); B -> A pulls B's vertices "
             "back through A's mapped triangles. Loss curves are per iteration (unweighted terms; total weighted)."
         ),

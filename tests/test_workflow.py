@@ -17,7 +17,8 @@ from conftest import REPO, icosphere
 
 PER_SHAPE = {"intake", "render_views", "vit_features"}
 # overfit-fA/fB are only in the DAG with distill_map.surface: neural (the default is pl)
-PER_PAIR = {"align", "lift_matches", "cone_selection", "distill_map", "baseline_zoomout"}
+PER_PAIR = {"align", "lift_matches", "cone_selection", "distill_map", "baseline_zoomout", "baseline_icp"}
+BASELINES = {"baseline_zoomout", "baseline_icp"}  # not needed by `demo`
 
 
 def snakemake(*args, cwd=REPO, check=True):
@@ -43,14 +44,22 @@ def test_dry_run_lists_every_job_of_the_toy_pair():
     jobs = planned_jobs("all")
     assert {k: jobs[k] for k in PER_SHAPE} == {k: 2 for k in PER_SHAPE}
     assert {k: jobs[k] for k in PER_PAIR} == {k: 1 for k in PER_PAIR}
-    assert jobs["cut_slim"] == 2 and jobs["evaluate"] == 2  # ours and ZoomOut's
+    assert jobs["cut_slim"] == 2 and jobs["evaluate"] == 3  # ours, ZoomOut's and ICP's
+    assert "baseline_bim" not in jobs  # the toy dataset ships no BIM results
 
 
 def test_dry_run_of_the_faust_dev_pairs_has_per_shape_jobs_once_per_shape(shared_data):
     jobs = planned_jobs("--config", "run=faust_r")
     assert {k: jobs[k] for k in PER_SHAPE} == {k: 50 for k in PER_SHAPE}
     assert {k: jobs[k] for k in PER_PAIR} == {k: 97 for k in PER_PAIR}
-    assert jobs["cut_slim"] == 194 and jobs["evaluate"] == 194
+    assert jobs["cut_slim"] == 194 and jobs["evaluate"] == 3 * 97 and "baseline_bim" not in jobs
+
+
+def test_bim_is_in_the_dag_only_where_the_dataset_ships_its_maps(shared_data):
+    jobs = planned_jobs("report", "--config", "run=tosca_noniso")
+    assert jobs["baseline_bim"] == 95 and jobs["evaluate"] == 4 * 95 and jobs["report"] == 1
+    jobs = planned_jobs("baselines", "--config", "run=shrec07")  # SHREC'07 ships errors only: read by the report
+    assert "baseline_bim" not in jobs and jobs["evaluate"] == 2 * 17
 
 
 def test_neural_surface_brings_the_overfit_stages_into_the_dag():
@@ -120,7 +129,7 @@ def test_cut_slim_parameter_reruns_only_cut_slim_and_downstream(fake_workflow):
 
 def test_intake_parameter_reruns_everything(fake_workflow):
     jobs = planned_jobs("demo", "--config", "intake={close_holes_max_edges: 3}", cwd=fake_workflow)
-    assert PER_SHAPE | PER_PAIR - {"baseline_zoomout"} | {"cut_slim", "evaluate"} <= set(jobs)
+    assert PER_SHAPE | PER_PAIR - BASELINES | {"cut_slim", "evaluate"} <= set(jobs)
 
 
 def test_library_change_reruns_the_stages_that_import_it(fake_workflow):
@@ -137,7 +146,7 @@ def test_library_change_reruns_the_stages_that_import_it(fake_workflow):
     meshio.write_text(original + "\n# a change intake must see\n")
     try:
         jobs = planned_jobs("demo", cwd=fake_workflow)
-        assert jobs["intake"] == 2 and PER_PAIR - {"baseline_zoomout"} <= set(jobs)
+        assert jobs["intake"] == 2 and PER_PAIR - BASELINES <= set(jobs)
     finally:
         meshio.write_text(original)
     assert planned_jobs("demo", cwd=fake_workflow) == {}
@@ -203,7 +212,7 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
 def test_baselines_run_and_are_evaluated_on_the_toy_pair(tmp_path):
     """ZoomOut through the DAG, scored by the real evaluate stage against the toy's dense ground truth."""
     snakemake("-s", str(REPO / "Snakefile"), "--configfile", str(REPO / "config.yaml"), "--directory", str(tmp_path),
-              "baselines")
+              "baselines", "--config", "baselines=[zoomout]")  # ICP needs the renders: tests/test_baselines_icp.py
     art = read_artifact(tmp_path / "results/toy/pairs/creature_A/creature_B/evaluate-zoomout.h5", "evaluate")
     # measured: Acc 0.018, Bij 0.006, Inv 0.019 (ZoomOut is strong on this smooth, mildly stretched pair)
     assert art.attrs["method"] == "zoomout" and art.attrs["n_gt_rows"] == 2506

@@ -10,10 +10,13 @@ if str(REPO) not in sys.path:
 
 from snakemake.exceptions import WorkflowError
 
+from nssm.artifact import damage
+from nssm.baseline_bim import bim_maps_path, dataset_baselines, stored_result_baselines
 from nssm.config import run_datasets, stage_params, to_flags, validate_config
 from nssm.datasets import adapter, read_pairs
 from nssm.errors import NssmError
 from nssm.provenance import code_fingerprint
+from nssm.resources import load_table, rule_resources
 
 try:
     _resolved = validate_config(dict(config))
@@ -28,6 +31,33 @@ RES = config["results"]
 SHAPE_DIR = RES + "/{dataset}/shapes/{shape}"
 PAIR_DIR = RES + "/{dataset}/pairs/{src}/{tgt}"
 LOGS = RES + "/{dataset}/logs"
+
+
+# Threads, memory and wall time per rule: workflow/resources.yaml (measured, docs/resources.md) <
+# config `resources` < a dataset's `overrides.resources`; a profile's set-threads/set-resources win.
+# A new rule gets an entry in workflow/resources.yaml and the two lines
+#     threads: threads_of("my_rule")
+#     resources: **resources_of("my_rule")
+try:
+    RESOURCES = load_table()
+except NssmError as _exc:
+    raise WorkflowError(str(_exc))
+
+
+def threads_of(rule):
+    return rule_resources(RESOURCES, config, rule)["threads"]
+
+
+def resources_of(rule):
+    """mem_mb and runtime (minutes) of a rule for its dataset, times the attempt (a retry gets more)."""
+
+    def get(key):
+        def value(wildcards, attempt):
+            return rule_resources(RESOURCES, config, rule, getattr(wildcards, "dataset", None))[key] * attempt
+
+        return value
+
+    return {"mem_mb": get("mem_mb"), "runtime": get("runtime")}
 
 
 def _repo_path(path):
@@ -53,6 +83,32 @@ def _manifest():
 
 
 MANIFEST = _manifest()
+
+
+def _quarantine_damaged_artifacts():
+    """Move truncated or interrupted artifacts aside (<name>.corrupt) so that the DAG recomputes them.
+
+    Snakemake judges an output by its existence and times only, so a damaged file (disk full, a
+    copy cut short) would count as done and fail every stage reading it. Runs in the main
+    process only (not again inside each cluster job); also on a dry run, so -n shows the rerun.
+    """
+    if not workflow.is_main_process:
+        return
+    for name in MANIFEST:
+        base = Path(RES) / name
+        for kind in ("shapes", "pairs"):
+            for path in (base / kind).rglob("*.h5") if (base / kind).is_dir() else ():
+                try:
+                    reason = damage(path)
+                except OSError:  # gone meanwhile (another run replaced it)
+                    continue
+                if reason:
+                    path.replace(path.with_name(path.name + ".corrupt"))
+                    print(f"warning: {path}: {reason}; moved to {path.name}.corrupt, it will be recomputed",
+                          file=sys.stderr)
+
+
+_quarantine_damaged_artifacts()
 
 
 wildcard_constraints:
@@ -81,9 +137,16 @@ def dataset_root(dataset):
     return _repo_path(config["datasets"][dataset]["root"])
 
 
-def get_mesh(wildcards):
+def mesh_path(wildcards):
     entry = config["datasets"][wildcards.dataset]
     return str(adapter(entry["adapter"]).mesh_path(dataset_root(wildcards.dataset), wildcards.shape))
+
+
+def get_mesh(wildcards):
+    """The mesh as intake's input; nothing when the file is missing, so that intake still runs and
+    fails for that shape alone, naming the path in its log, instead of Snakemake refusing the batch."""
+    path = mesh_path(wildcards)
+    return path if Path(path).exists() else []
 
 
 def shape_file(stage, which):

@@ -1,7 +1,33 @@
 # Baselines and evaluation. Every method's map is scored by the same evaluate stage.
 
 # method -> (stage that writes its dense maps, artifact file name in the pair folder)
-MAP_SOURCES = {"nssm": ("distill-map", "distill-map.h5"), "zoomout": ("baseline-zoomout", "baseline-zoomout.h5")}
+MAP_SOURCES = {
+    "nssm": ("distill-map", "distill-map.h5"),
+    "zoomout": ("baseline-zoomout", "baseline-zoomout.h5"),
+    "icp": ("baseline-icp", "baseline-icp.h5"),
+    "bim": ("baseline-bim", "baseline-bim.h5"),
+}
+
+
+def dataset_methods(dataset):
+    """nssm and the configured baselines the DAG computes for this dataset (bim only where it is stored)."""
+    return ["nssm"] + dataset_baselines(config["datasets"][dataset]["adapter"], config["baselines"])
+
+
+def report_methods(dataset):
+    """dataset_methods plus the baselines shown from stored results only (SHREC'07's BIM errors)."""
+    entry = config["datasets"][dataset]
+    return dataset_methods(dataset) + stored_result_baselines(entry["adapter"], config["baselines"])
+
+
+def all_baseline_outputs():
+    """The baselines' evaluate artifacts of every pair of the datasets named by `run`."""
+    return [
+        path
+        for name in run_datasets(config)
+        for method in dataset_methods(name)[1:]
+        for path in pair_outputs(name, f"evaluate-{method}")
+    ]
 
 
 wildcard_constraints:
@@ -21,10 +47,63 @@ rule baseline_zoomout:
         LOGS + "/pairs/{src}/{tgt}/baseline-zoomout.log",
     benchmark:
         RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/baseline-zoomout.tsv"
-    threads: 1
+    threads: threads_of("baseline_zoomout")
+    resources:
+        **resources_of("baseline_zoomout"),
     shell:
         "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b}"
         " --out {output.artifact} --threads {threads} > {log} 2>&1"
+
+
+rule baseline_icp:
+    input:
+        intake_a=shape_file("intake", "src"),
+        intake_b=shape_file("intake", "tgt"),
+        align=PAIR_DIR + "/align.h5",
+    output:
+        artifact=PAIR_DIR + "/baseline-icp.h5",
+    params:
+        flags=flags("baseline_icp"),
+        code=code("baseline-icp"),
+        script=stage_script("baseline-icp"),
+    log:
+        LOGS + "/pairs/{src}/{tgt}/baseline-icp.log",
+    benchmark:
+        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/baseline-icp.tsv"
+    threads: threads_of("baseline_icp")
+    resources:
+        **resources_of("baseline_icp"),
+    shell:
+        "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --align {input.align}"
+        " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+
+
+def get_bim_archive(wildcards):
+    entry = config["datasets"][wildcards.dataset]
+    return str(bim_maps_path(entry["adapter"], dataset_root(wildcards.dataset)))
+
+
+rule baseline_bim:
+    # Only requested for datasets whose adapter ships BIM's dense maps (dataset_methods).
+    input:
+        intake_a=shape_file("intake", "src"),
+        intake_b=shape_file("intake", "tgt"),
+        archive=get_bim_archive,
+    output:
+        artifact=PAIR_DIR + "/baseline-bim.h5",
+    params:
+        code=code("baseline-bim"),
+        script=stage_script("baseline-bim"),
+    log:
+        LOGS + "/pairs/{src}/{tgt}/baseline-bim.log",
+    benchmark:
+        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/baseline-bim.tsv"
+    threads: threads_of("baseline_bim")
+    resources:
+        **resources_of("baseline_bim"),
+    shell:
+        "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --archive {input.archive}"
+        " --src {wildcards.src} --tgt {wildcards.tgt} --out {output.artifact} --threads {threads} > {log} 2>&1"
 
 
 def get_map(wildcards):
@@ -50,7 +129,9 @@ rule evaluate:
         LOGS + "/pairs/{src}/{tgt}/evaluate-{method}.log",
     benchmark:
         RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/evaluate-{method}.tsv"
-    threads: 1
+    threads: threads_of("evaluate")
+    resources:
+        **resources_of("evaluate"),
     shell:
         "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --map {input.map}"
         " --map-stage {params.map_stage} --adapter {params.adapter} --dataset-root {params.root}"

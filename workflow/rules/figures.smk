@@ -38,7 +38,9 @@ rule pair_figures:
         LOGS + "/pairs/{src}/{tgt}/figures.log",
     benchmark:
         RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/figures.tsv"
-    threads: 1
+    threads: threads_of("pair_figures")
+    resources:
+        **resources_of("pair_figures"),
     shell:
         "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --cones {input.cones}"
         " --cut-a {input.cut_a} --cut-b {input.cut_b} --map {input.map} --out-dir {params.out_dir}"

@@ -4,6 +4,7 @@ rule intake:
     output:
         artifact=SHAPE_DIR + "/intake.h5",
     params:
+        mesh=mesh_path,
         flags=flags("intake"),
         code=code("intake"),
         script=stage_script("intake"),
@@ -11,6 +12,8 @@ rule intake:
         LOGS + "/shapes/{shape}/intake.log",
     benchmark:
         RES + "/{dataset}/benchmarks/shapes/{shape}/intake.tsv"
-    threads: 1
+    threads: threads_of("intake")
+    resources:
+        **resources_of("intake"),
     shell:
-        "{PYTHON} {params.script} --mesh {input.mesh} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+        "{PYTHON} {params.script} --mesh {params.mesh} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"

@@ -14,7 +14,9 @@ rule overfit_fA:
         LOGS + "/pairs/{src}/{tgt}/overfit-fA.log",
     benchmark:
         RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/overfit-fA.tsv"
-    threads: 2
+    threads: threads_of("overfit_fA")
+    resources:
+        **resources_of("overfit_fA"),
     shell:
         "{PYTHON} {params.script} --cut {input.cut} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
 
@@ -32,7 +34,9 @@ rule overfit_fB:
         LOGS + "/pairs/{src}/{tgt}/overfit-fB.log",
     benchmark:
         RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/overfit-fB.tsv"
-    threads: 2
+    threads: threads_of("overfit_fB")
+    resources:
+        **resources_of("overfit_fB"),
     shell:
         "{PYTHON} {params.script} --cut {input.cut} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
 
@@ -57,11 +61,16 @@ rule distill_map:
         flags=flags("distill_map"),
         code=code("distill-map"),
         script=stage_script("distill-map"),
+        surface_args=lambda wildcards, input: (
+            f"--surface-a {input.surfaces[0]} --surface-b {input.surfaces[1]}" if input.surfaces else ""
+        ),
     log:
         LOGS + "/pairs/{src}/{tgt}/distill-map.log",
     benchmark:
         RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/distill-map.tsv"
-    threads: 2
+    threads: threads_of("distill_map")
+    resources:
+        **resources_of("distill_map"),
     shell:
         "{PYTHON} {params.script} --cut-a {input.cut_a} --cut-b {input.cut_b} --matches {input.matches}"
-        " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+        " {params.surface_args} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"

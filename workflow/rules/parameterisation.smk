@@ -16,7 +16,9 @@ rule cone_selection:
         LOGS + "/pairs/{src}/{tgt}/cone-selection.log",
     benchmark:
         RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/cone-selection.tsv"
-    threads: 1
+    threads: threads_of("cone_selection")
+    resources:
+        **resources_of("cone_selection"),
     shell:
         "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --matches {input.matches}"
         " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
@@ -36,7 +38,9 @@ rule cut_slim:
         LOGS + "/pairs/{src}/{tgt}/cut-slim-{side}.log",
     benchmark:
         RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/cut-slim-{side}.tsv"
-    threads: 1
+    threads: threads_of("cut_slim")
+    resources:
+        **resources_of("cut_slim"),
     shell:
         "{PYTHON} {params.script} --intake {input.intake} --cones {input.cones} --side {wildcards.side}"
         " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"

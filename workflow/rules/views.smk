@@ -15,7 +15,9 @@ rule render_views:
         LOGS + "/shapes/{shape}/render-views.log",
     benchmark:
         RES + "/{dataset}/benchmarks/shapes/{shape}/render-views.tsv"
-    threads: 1
+    threads: threads_of("render_views")
+    resources:
+        **resources_of("render_views"),
     shell:
         "{PYTHON} {params.script} --intake {input.intake} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
 
@@ -34,7 +36,9 @@ rule vit_features:
         LOGS + "/shapes/{shape}/vit-features.log",
     benchmark:
         RES + "/{dataset}/benchmarks/shapes/{shape}/vit-features.tsv"
-    threads: 2
+    threads: threads_of("vit_features")
+    resources:
+        **resources_of("vit_features"),
     shell:
         "{PYTHON} {params.script} --views {input.views} --intake {input.intake} --out {output.artifact}"
         " {params.flags} --threads {threads} > {log} 2>&1"
@@ -54,7 +58,9 @@ rule align:
         LOGS + "/pairs/{src}/{tgt}/align.log",
     benchmark:
         RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/align.tsv"
-    threads: 1
+    threads: threads_of("align")
+    resources:
+        **resources_of("align"),
     shell:
         "{PYTHON} {params.script} --features-a {input.features_a} --features-b {input.features_b}"
         " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
@@ -80,7 +86,9 @@ rule lift_matches:
         LOGS + "/pairs/{src}/{tgt}/lift-matches.log",
     benchmark:
         RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/lift-matches.tsv"
-    threads: 1
+    threads: threads_of("lift_matches")
+    resources:
+        **resources_of("lift_matches"),
     shell:
         "{PYTHON} {params.script} --views-a {input.views_a} --views-b {input.views_b}"
         " --features-a {input.features_a} --features-b {input.features_b} --intake-a {input.intake_a}"

@@ -48,17 +48,36 @@ properties:
     description: Folder for all outputs; results/<dataset>/shapes/<shape>/ and results/<dataset>/pairs/<src>/<tgt>/.
   baselines:
     type: array
-    items: {type: string, enum: [zoomout]}
-    default: [zoomout]
+    items: {type: string, enum: [zoomout, icp, bim]}
+    default: [zoomout, icp, bim]
     description: >
-      Baselines computed and evaluated beside nssm by `rule all` and `rule baselines` (ZoomOut from pyFM;
-      more to come). Their maps are scored by the same evaluate stage.
+      Baselines computed and evaluated beside nssm by `rule all`, `rule baselines`, `bench` and `report`:
+      zoomout (ZoomOut from pyFM), icp (nearest neighbour after our alignment and rigid ICP), bim (Blended
+      Intrinsic Maps from the results stored with a dataset; only where the dataset ships them, i.e.
+      tosca_noniso's dense maps, scored like the others, and shrec07's per-landmark errors, shown in the
+      report; skipped for the other datasets). Their maps are scored by the same evaluate stage.
   datasets:
     type: object
     default: {}
     description: Named datasets, each an adapter, a root folder and a pair list.
     additionalProperties:
       $ref: "#/definitions/dataset"
+  resources:
+    type: object
+    default: {}
+    description: >
+      Per-rule overrides of the measured requests in workflow/resources.yaml (table in docs/resources.md):
+      threads, mem_mb (MB) and runtime (minutes), e.g. {distill_map: {mem_mb: 4000, runtime: 60}}. Also
+      allowed per dataset under datasets.<name>.overrides.resources (mem_mb and runtime). Memory and
+      time are multiplied by the attempt on retries; a profile's set-threads / set-resources take
+      precedence over all of these.
+    additionalProperties:
+      type: object
+      additionalProperties: false
+      properties:
+        threads: {type: integer, minimum: 1, description: threads (also passed to the stage as --threads)}
+        mem_mb: {type: integer, minimum: 1, description: memory in MB}
+        runtime: {type: integer, minimum: 1, description: wall time in minutes}
 
   intake:
     type: object
@@ -298,28 +317,30 @@ properties:
       hidden:
         type: integer
         minimum: 8
-        default: 256
-        description: Width of the residual MLP.
+        default: 64
+        description: Width of the residual MLP (upstream 256; the feature grid carries the detail).
       blocks:
         type: integer
         minimum: 1
-        default: 8
-        description: Residual blocks.
+        default: 2
+        description: Residual blocks (upstream 8).
       iterations:
         type: integer
         minimum: 1
-        default: 20000
-        description: Maximum iterations (early stop on fidelity).
+        default: 500
+        description: >
+          Maximum iterations (early stop on fidelity; upstream 200k on a GPU). FAUST tr_reg_001 (cut-slim-B of
+          000 -> 001): validation error 0.044 / 0.011 / 0.0088 / 0.0075 / 0.0072 sqrt(area) after 100..500.
       batch:
         type: integer
         minimum: 1
-        default: 2048
-        description: Points per iteration.
+        default: 1024
+        description: Points per iteration (half by 3D area, half uniform in the square).
       lr:
         type: number
         exclusiveMinimum: 0
-        default: 1.0e-4
-        description: Learning rate.
+        default: 1.0e-2
+        description: Adam learning rate, cosine decay (upstream RMSprop 1e-4).
       normal_weight:
         type: number
         minimum: 0
@@ -330,6 +351,51 @@ properties:
         minimum: 0
         default: 0.1
         description: Weight of the seam-twin loss.
+      fourier_octaves:
+        type: integer
+        minimum: 0
+        default: 0
+        description: >
+          Fourier features sin/cos(2^k pi uv), k < this, fed to the MLP besides uv. Measured on FAUST
+          tr_reg_001: 128 x 4 MLP with 8 octaves reaches 0.045 sqrt(area) after 1500 iterations (562 s),
+          the default feature grid 0.0074 after 500 (94 s), both on a loaded machine.
+      grid_levels:
+        type: integer
+        minimum: 0
+        default: 5
+        description: >
+          Levels of the multi-resolution feature grid on the square fed to the MLP (0 = a plain MLP as
+          upstream). Resolutions grid_base * 2^l, capped at grid_max.
+      grid_base:
+        type: integer
+        minimum: 2
+        default: 16
+        description: Resolution of the coarsest grid level.
+      grid_max:
+        type: integer
+        minimum: 2
+        default: 256
+        description: Resolution cap of the finest grid levels.
+      grid_features:
+        type: integer
+        minimum: 1
+        default: 4
+        description: Feature channels per grid level.
+      early_stop_error:
+        type: number
+        minimum: 0
+        default: 0.002
+        description: Stop once the validation position error (mean, units of sqrt(area)) is at most this.
+      check_every:
+        type: integer
+        minimum: 1
+        default: 250
+        description: Iterations between validation checks (early stop).
+      checkpoint_every:
+        type: integer
+        minimum: 1
+        default: 250
+        description: Iterations between checkpoints (a killed run resumes from the last one).
       seed:
         type: integer
         default: 0
@@ -347,7 +413,8 @@ properties:
         default: pl
         description: >
           pl maps against B's exact piecewise-linear parameterisation (no neural surfaces needed);
-          neural would use f_B from overfit-fB (not implemented yet).
+          neural maps against f_B from overfit-fB, and the smoothness term acts on the Jacobian of the
+          surface-to-surface map f_B o h o f_A^-1 (f_A from overfit-fA).
       iterations:
         type: integer
         minimum: 1
@@ -461,3 +528,30 @@ properties:
         minimum: 2
         default: 101
         description: Thresholds of the cumulative curve.
+
+  baseline_icp:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >
+      The ICP baseline (per pair), "nearest neighbour after our alignment": A rotated by the align stage's
+      yaw, rigid ICP onto B (trimesh.registration.icp), then closest points both ways.
+    properties:
+      use_alignment:
+        type: boolean
+        default: true
+        description: Rotate A by the align artifact's yaw before ICP (false starts from the intake poses).
+      scale:
+        type: boolean
+        default: false
+        description: Let ICP fit a uniform scale as well (intake already scales both to a unit bounding box).
+      max_iterations:
+        type: integer
+        minimum: 1
+        default: 50
+        description: ICP iterations at most.
+      threshold:
+        type: number
+        minimum: 0
+        default: 1.0e-7
+        description: Stop when ICP's mean squared matching distance improves by less than this.

@@ -201,7 +201,9 @@ class GeodesicSolver:
         """Distances ``(k,) float64`` between surface points ``(face[r], bary[r])`` and vertices
         ``vertex[r]`` (``face (k,) int64``, ``bary (k,3) float64``, ``vertex (k,) int64``).
 
-        Rows are grouped by vertex so each unique vertex costs one distance-field solve.
+        Rows are grouped by vertex so each unique vertex costs one distance-field solve. A point in a
+        face incident to its vertex needs none: the geodesic there is the straight segment (exact), which
+        keeps near-bijective maps cheap (most A -> B -> A images stay in the one-ring).
         """
         face, bary = _check_map((face, bary), len(np.asarray(face)), len(self.F), "points")
         vertex = np.asarray(vertex, dtype=np.int64)
@@ -211,11 +213,16 @@ class GeodesicSolver:
             raise ValueError(f"vertex ids span {vertex.min()}..{vertex.max()}, mesh has {len(self.V)} vertices")
         corners = self.F[face]  # (k,3)
         out = np.empty(len(vertex))
-        uniq, inverse = np.unique(vertex, return_inverse=True)
+        local = (corners == vertex[:, None]).any(axis=1)
+        if local.any():
+            xyz = points_to_xyz(self.V, self.F, face[local], bary[local])
+            out[local] = np.linalg.norm(xyz - self.V[vertex[local]], axis=1)
+        far = np.flatnonzero(~local)
+        uniq, inverse = np.unique(vertex[far], return_inverse=True)
         order = np.argsort(inverse, kind="stable")
         bounds = np.searchsorted(inverse[order], np.arange(len(uniq) + 1))
         for g, source in enumerate(uniq):
-            rows = order[bounds[g] : bounds[g + 1]]
+            rows = far[order[bounds[g] : bounds[g + 1]]]
             dist = self.field(source)
             out[rows] = np.einsum("kj,kj->k", bary[rows], dist[corners[rows]])
         if self.n_components > 1:

@@ -83,10 +83,10 @@ overfit:
   hidden: 64
   blocks: 2
   fourier_octaves: 0
-  grid_levels: 5
+  grid_levels: 3
   grid_base: 16
-  grid_max: 256
-  grid_features: 4
+  grid_max: 64
+  grid_features: 8
   iterations: 500
   batch: 1024
   lr: 1.0e-2
@@ -99,6 +99,7 @@ overfit:
 
 distill_map:
   surface: pl
+  neural_smoothness: h
   iterations: 2000
   lr: 1.0e-3
   warmup: 50

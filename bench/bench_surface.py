@@ -38,8 +38,11 @@ def main():
     ap.add_argument("--results", type=Path, required=True)
     ap.add_argument("--dataset", default="faust_r")
     ap.add_argument("--pairs", type=int, default=4, help="first N pairs of the dataset's pair list that have layouts")
+    ap.add_argument("--start", type=int, default=0, help="skip this many of those pairs first")
     ap.add_argument("--work", type=Path, default=Path("/tmp/nssm_bench_surface"))
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--also-smoothness", nargs="*", default=[], choices=["h", "surface_map"],
+                    help="extra neural runs with distill_map.neural_smoothness set to these")
     ap.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE", help="parameter overrides")
     ap.add_argument("--out", type=Path, default=REPO / "bench" / "results" / "surface.md")
     args = ap.parse_args()
@@ -52,7 +55,7 @@ def main():
     pair_list = root / ("pairs.txt")
     res = args.results / args.dataset
     pairs = [p for p in read_pairs(pair_list, 0) if (res / "pairs" / p[0] / p[1] / "cut-slim-B.h5").exists()
-             and (res / "pairs" / p[0] / p[1] / "lift-matches.h5").exists()][: args.pairs]
+             and (res / "pairs" / p[0] / p[1] / "lift-matches.h5").exists()][args.start : args.start + args.pairs]
     rows = []
     for src, tgt in pairs:
         pdir, wdir = res / "pairs" / src / tgt, args.work / src / tgt
@@ -66,8 +69,10 @@ def main():
                                     args.threads)
             row[f"overfit_{side}_s"] = time.perf_counter() - t
             row[f"fid_{side}"] = fid[side]
-        for surface in ("pl", "neural"):
-            dp = {**params["distill_map"], "surface": surface}
+        for surface in ("pl", "neural") + tuple(f"neural-{v}" for v in args.also_smoothness):
+            dp = {**params["distill_map"], "surface": surface.split("-")[0]}
+            if "-" in surface:
+                dp["neural_smoothness"] = surface.split("-")[1]
             out = wdir / f"distill-{surface}.h5"
             t = time.perf_counter()
             stats = run_distill_map(pdir / "cut-slim-A.h5", pdir / "cut-slim-B.h5", pdir / "lift-matches.h5", out, dp,
@@ -79,26 +84,30 @@ def main():
         rows.append(row)
         print(json.dumps(row, default=float), file=sys.stderr, flush=True)
 
+    variants = ["pl", "neural"] + [f"neural-{v}" for v in args.also_smoothness]
     lines = ["# distill_map.surface: pl vs neural", "", "```", "python " + " ".join(shlex.quote(a) for a in sys.argv),
-             "```", "", f"overfit parameters: `{json.dumps(params['overfit'])}`; distill iterations "
-             f"{params['distill_map']['iterations']}; {args.threads} threads. Fidelity in units of sqrt(area).", "",
-             "| pair | overfit A s | overfit B s | f_B pos mean / max | f_B normal deg | f_B seam | distill pl s | "
-             "distill neural s | Acc pl | Acc neural | Acc_sym pl | Acc_sym neural | Inv pl | Inv neural |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "```", "", f"overfit parameters: `{json.dumps(params['overfit'])}`; distill parameters: "
+             f"`{json.dumps(params['distill_map'])}`; {args.threads} threads. `neural` uses the configured "
+             "neural_smoothness, `neural-X` sets it to X. Fidelity in units of sqrt(area) (f_A / f_B).", "",
+             "| pair | overfit A / B s | pos mean | pos max | normal median deg | seam mean | "
+             + " | ".join(f"{v} s | {v} Acc | {v} Acc_sym | {v} Inv" for v in variants) + " |",
+             "|---|---|---|---|---|---|" + "---|" * (4 * len(variants))]
     for r in rows:
-        fb = r["fid_B"]
-        lines.append(
-            f"| {r['pair']} | {r['overfit_A_s']:.0f} | {r['overfit_B_s']:.0f} | {fb['position_mean']:.4f} / "
-            f"{fb['position_max']:.3f} | {fb['normal_mean_deg']:.1f} | {fb['seam_mean']:.4f} | {r['distill_pl_s']:.0f} | "
-            f"{r['distill_neural_s']:.0f} | {r['pl']['acc']:.4f} | {r['neural']['acc']:.4f} | {r['pl']['acc_sym']:.4f} | "
-            f"{r['neural']['acc_sym']:.4f} | {r['pl']['inv']:.4f} | {r['neural']['inv']:.4f} |")
+        fa, fb = r["fid_A"], r["fid_B"]
+        cells = [f"{r['overfit_A_s']:.0f} / {r['overfit_B_s']:.0f}",
+                 f"{fa['position_mean']:.4f} / {fb['position_mean']:.4f}",
+                 f"{fa['position_max']:.3f} / {fb['position_max']:.3f}",
+                 f"{fa['normal_median_deg']:.0f} / {fb['normal_median_deg']:.0f}",
+                 f"{fa['seam_mean']:.4f} / {fb['seam_mean']:.4f}"]
+        for v in variants:
+            cells += [f"{r[f'distill_{v}_s']:.0f}", f"{r[v]['acc']:.4f}", f"{r[v]['acc_sym']:.4f}", f"{r[v]['inv']:.4f}"]
+        lines.append(f"| {r['pair']} | " + " | ".join(cells) + " |")
     if rows:
-        mean = {k: np.mean([r[s]["acc"] for r in rows]) for k, s in (("pl", "pl"), ("neural", "neural"))}
-        secs = {s: np.mean([r[f"distill_{s}_s"] for r in rows]) for s in ("pl", "neural")}
         ovf = np.mean([r["overfit_A_s"] + r["overfit_B_s"] for r in rows])
-        lines += ["", f"Mean over {len(rows)} pairs: Acc pl {mean['pl']:.4f}, neural {mean['neural']:.4f}; "
-                  f"seconds per pair pl {secs['pl']:.0f}, neural {secs['neural'] + ovf:.0f} "
-                  f"(overfit both sides {ovf:.0f} + distill {secs['neural']:.0f})."]
+        means = ", ".join(f"{v} Acc {np.mean([r[v]['acc'] for r in rows]):.4f} in "
+                          f"{np.mean([r[f'distill_{v}_s'] for r in rows]) + (ovf if v != 'pl' else 0):.0f} s"
+                          for v in variants)
+        lines += ["", f"Mean over {len(rows)} pairs (neural seconds include both overfits, {ovf:.0f} s): {means}."]
     text = "\n".join(lines) + "\n"
     print(text)
     args.out.parent.mkdir(parents=True, exist_ok=True)

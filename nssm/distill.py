@@ -327,6 +327,8 @@ class DistillParams:
     ramps the learning rate linearly over that many iterations (0 = off, as upstream): with
     the zero-initialised last layer, Adam's first full-size step moves the corners by ~0.2.
     ``jacobian``: ``analytic`` (default), ``jacrev``, ``jacfwd`` or ``fd``, see :func:`map_jacobian`.
+    ``smooth_on``: with neural surfaces, ``surface_map`` puts the smoothness term on the Jacobian of
+    ``f_B o h o f_A^-1`` (:func:`surface_map_jacobian`), ``h`` on ``h``'s own (as with ``pl``).
     """
 
     n_iterations: int = 50_000
@@ -347,6 +349,7 @@ class DistillParams:
     match_weight_growth: float = 1.0
     checkpoint_every: int = 1_000
     jacobian: str = "analytic"
+    smooth_on: str = "h"
 
 
 @dataclass
@@ -449,13 +452,16 @@ def distill(
             at the end; when it exists, the run resumes from it (same result as uninterrupted).
         stop_at: return after this many iterations (checkpointed), as if killed there.
         surfaces: ``(f_A, f_B)`` neural surfaces (:class:`nssm.neural_surface.FrozenSurface`) for
-            ``surface: neural``; None maps against B's exact piecewise-linear layout.
+            ``surface: neural`` (``f_A`` may be None unless ``params.smooth_on`` is ``surface_map``);
+            None maps against B's exact piecewise-linear layout.
     Raises:
         DistillNaNError: a loss term became NaN/inf (names the iteration and the term).
     """
     t_start = time.perf_counter()
     dtype = torch.float32
     surf_a, surf_b = surfaces if surfaces is not None else (None, PLSurface(cut_b.uv, cut_b.faces, cut_b.xyz))
+    if params.smooth_on == "surface_map" and surfaces is not None and surf_a is None:
+        raise DistillError("smooth_on surface_map needs the neural surface f_A")
     surface_kind = "pl" if surfaces is None else "neural"
     p2d_np, q3d_np = match_points(cut_a, cut_b, matches)
     p2d, q3d = torch.as_tensor(p2d_np, dtype=dtype), torch.as_tensor(q3d_np, dtype=dtype)
@@ -537,7 +543,7 @@ def distill(
         x_nb = (x_nb + params.neighbour_sigma * torch.randn(x_nb.shape, generator=gen, dtype=dtype)).clamp(-1, 1)
         bp, bq, bpiv, bang = sample_boundary_twins(params.n_boundary, gen, dtype)
         terms = loss_terms(model, surf_b, p2d[batch], q3d[batch], x, x_nb, bp, bq, bpiv, bang, corners, params.jacobian,
-                            surf_a=surf_a)
+                            surf_a=surf_a if params.smooth_on == "surface_map" else None)
         for name, value in terms.items():
             if not torch.isfinite(value):
                 raise DistillNaNError(it, name, float(value.detach()))

@@ -46,6 +46,7 @@ def distill_params(params: dict):
         w_cones=params["weight_cones"], w_seamless=params["weight_seamless"], w_smooth=params["weight_smooth"],
         outlier_every=params["outlier_every"], outlier_fraction=params["outlier_fraction"],
         match_weight_growth=params["match_weight_growth"], checkpoint_every=params["checkpoint_every"],
+        smooth_on=params["neural_smoothness"],
     )
 
 
@@ -53,14 +54,17 @@ def _surfaces(params: dict, surface_a_path, surface_b_path):
     """``None`` for surface: pl; ``(f_A, f_B)`` frozen neural surfaces for surface: neural."""
     if params["surface"] == "pl":
         return None
-    if surface_a_path is None or surface_b_path is None:
+    need_a = params["neural_smoothness"] == "surface_map"
+    if surface_b_path is None or (need_a and surface_a_path is None):
         raise SurfaceInputError(
-            "distill_map.surface is neural: give the overfit-fA and overfit-fB artifacts (--surface-a, --surface-b)"
+            "distill_map.surface is neural: give the overfit-fB artifact (--surface-b)"
+            + (" and, with neural_smoothness: surface_map, the overfit-fA artifact (--surface-a)" if need_a else "")
         )
     from .neural_surface import FrozenSurface
     from .stage_overfit import read_surface
 
-    return FrozenSurface(read_surface(surface_a_path, "A")), FrozenSurface(read_surface(surface_b_path, "B"))
+    f_a = FrozenSurface(read_surface(surface_a_path, "A")) if need_a else None
+    return f_a, FrozenSurface(read_surface(surface_b_path, "B"))
 
 
 def run_distill_map(cut_a_path, cut_b_path, matches_path, out_path, params: dict, threads: int = 1,
@@ -95,7 +99,8 @@ def run_distill_map(cut_a_path, cut_b_path, matches_path, out_path, params: dict
     write_artifact(
         out_path, "distill-map", arrays, params=params, seed=params["seed"],
         inputs={"cut_a": cut_a_path, "cut_b": cut_b_path, "matches": matches_path,
-                **({"surface_a": surface_a_path, "surface_b": surface_b_path} if surfaces else {})},
+                **({"surface_b": surface_b_path} if surfaces else {}),
+                **({"surface_a": surface_a_path} if surfaces and surfaces[0] is not None else {})},
         attrs={**stats, "surface": params["surface"], "iterations": int(result.iterations), "train_seconds": float(result.seconds),
                "h_config_json": json.dumps(result.model_config.__dict__)},
         code_fingerprint=code_fingerprint, clock=clock,

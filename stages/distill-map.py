@@ -14,7 +14,7 @@ STAGE, SECTION = "distill-map", "distill_map"
 parser = stage_parser(STAGE, __doc__, SECTION)
 add_io(parser, {"cut_a": "cut-slim artifact of A", "cut_b": "cut-slim artifact of B",
                 "matches": "lift-matches artifact of the pair"}, {"out": "distill-map artifact (.h5)"})
-parser.add_argument("--surface-a", type=Path, metavar="PATH", help="overfit-fA artifact (surface: neural only)")
+parser.add_argument("--surface-a", type=Path, metavar="PATH", help="overfit-fA artifact (surface: neural with neural_smoothness: surface_map)")
 parser.add_argument("--surface-b", type=Path, metavar="PATH", help="overfit-fB artifact (surface: neural only)")
 
 

@@ -64,7 +64,10 @@ def test_bim_is_in_the_dag_only_where_the_dataset_ships_its_maps(shared_data):
 
 def test_neural_surface_brings_the_overfit_stages_into_the_dag():
     jobs = planned_jobs("all", "--config", "distill_map={surface: neural}")
+    assert jobs["overfit_fB"] == 1 and "overfit_fA" not in jobs  # neural_smoothness h needs f_B only
+    jobs = planned_jobs("all", "--config", "distill_map={surface: neural, neural_smoothness: surface_map}")
     assert jobs["overfit_fA"] == 1 and jobs["overfit_fB"] == 1
+    assert "overfit_fA" not in planned_jobs("all")  # surface: pl
 
 
 def test_bad_config_stops_the_workflow_by_key_name():

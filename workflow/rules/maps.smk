@@ -42,28 +42,35 @@ rule overfit_fB:
 
 
 def neural_surfaces(wildcards):
-    """overfit-fA/fB are inputs only when distill_map.surface is neural."""
-    if stage_params(config, "distill_map", wildcards.dataset)["surface"] != "neural":
-        return []
+    """overfit-fB is an input only with distill_map.surface neural; overfit-fA too when the smoothness
+    acts on the surface-to-surface map (neural_smoothness: surface_map)."""
+    p = stage_params(config, "distill_map", wildcards.dataset)
+    if p["surface"] != "neural":
+        return {}
     base = f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}"
-    return [f"{base}/overfit-fA.h5", f"{base}/overfit-fB.h5"]
+    out = {"surface_b": f"{base}/overfit-fB.h5"}
+    if p["neural_smoothness"] == "surface_map":
+        out["surface_a"] = f"{base}/overfit-fA.h5"
+    return out
+
+
+def surface_args(wildcards, input):
+    return " ".join(f"--{key.replace('_', '-')} {input[key]}" for key in ("surface_a", "surface_b") if key in input.keys())
 
 
 rule distill_map:
     input:
+        unpack(neural_surfaces),
         cut_a=PAIR_DIR + "/cut-slim-A.h5",
         cut_b=PAIR_DIR + "/cut-slim-B.h5",
         matches=rules.lift_matches.output.artifact,
-        surfaces=neural_surfaces,
     output:
         artifact=PAIR_DIR + "/distill-map.h5",
     params:
         flags=flags("distill_map"),
         code=code("distill-map"),
         script=stage_script("distill-map"),
-        surface_args=lambda wildcards, input: (
-            f"--surface-a {input.surfaces[0]} --surface-b {input.surfaces[1]}" if input.surfaces else ""
-        ),
+        surface_args=surface_args,
     log:
         LOGS + "/pairs/{src}/{tgt}/distill-map.log",
     benchmark:

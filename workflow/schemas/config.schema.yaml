@@ -329,8 +329,7 @@ properties:
         minimum: 1
         default: 500
         description: >
-          Maximum iterations (early stop on fidelity; upstream 200k on a GPU). FAUST tr_reg_001 (cut-slim-B of
-          000 -> 001): validation error 0.044 / 0.011 / 0.0088 / 0.0075 / 0.0072 sqrt(area) after 100..500.
+          Maximum iterations (early stop on fidelity; upstream 200k on a GPU); about 30 s on FAUST.
       batch:
         type: integer
         minimum: 1
@@ -358,14 +357,16 @@ properties:
         description: >
           Fourier features sin/cos(2^k pi uv), k < this, fed to the MLP besides uv. Measured on FAUST
           tr_reg_001: 128 x 4 MLP with 8 octaves reaches 0.045 sqrt(area) after 1500 iterations (562 s),
-          the default feature grid 0.0074 after 500 (94 s), both on a loaded machine.
+          a 16..256 feature grid 0.0074 after 500 (94 s), both on a loaded machine.
       grid_levels:
         type: integer
         minimum: 0
-        default: 5
+        default: 3
         description: >
           Levels of the multi-resolution feature grid on the square fed to the MLP (0 = a plain MLP as
-          upstream). Resolutions grid_base * 2^l, capped at grid_max.
+          upstream). Resolutions grid_base * 2^l, capped at grid_max. FAUST tr_reg_007 after 500 iterations:
+          16..64 x 8 features: position 0.0058 sqrt(area), normal median 19 deg; 16..256 x 4: 0.0084 and
+          64 deg (fine levels see too few samples per cell and turn noisy).
       grid_base:
         type: integer
         minimum: 2
@@ -374,12 +375,12 @@ properties:
       grid_max:
         type: integer
         minimum: 2
-        default: 256
+        default: 64
         description: Resolution cap of the finest grid levels.
       grid_features:
         type: integer
         minimum: 1
-        default: 4
+        default: 8
         description: Feature channels per grid level.
       early_stop_error:
         type: number
@@ -415,6 +416,15 @@ properties:
           pl maps against B's exact piecewise-linear parameterisation (no neural surfaces needed);
           neural maps against f_B from overfit-fB, and the smoothness term acts on the Jacobian of the
           surface-to-surface map f_B o h o f_A^-1 (f_A from overfit-fA).
+      neural_smoothness:
+        type: string
+        enum: [surface_map, h]
+        default: h
+        description: >
+          With surface: neural, where the smoothness term acts: h = the Jacobian of h (as surface: pl
+          does; only f_B is needed), surface_map = the Jacobian of f_B o h o f_A^-1 (also runs
+          overfit-fA). FAUST tr_reg_002 -> tr_reg_007: Acc 0.098 with h in 260 s, 0.109 with surface_map
+          in 578 s (pl: 0.102 in 289 s; bench/results/surface.md).
       iterations:
         type: integer
         minimum: 1

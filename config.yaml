@@ -98,7 +98,7 @@ overfit:
   seed: 0
 
 distill_map:
-  surface: pl
+  surface: neural
   neural_smoothness: h
   iterations: 2000
   lr: 1.0e-3

@@ -78,7 +78,8 @@ def _pair_artifacts(folder):
     return paths
 
 
-DISTILL_FLAGS = ["--iterations", "60", "--checkpoint-every", "5", "--n-domain", "128", "--n-boundary", "32",
+# surface pl: the kill/resume path is the same for both surfaces, pl needs no overfit artifact
+DISTILL_FLAGS = ["--surface", "pl", "--iterations", "60", "--checkpoint-every", "5", "--n-domain", "128", "--n-boundary", "32",
                  "--n-matches", "64", "--outlier-every", "40", "--warmup", "10", "--threads", "1"]
 
 

@@ -16,8 +16,9 @@ from nssm.meshio import write_off
 from conftest import REPO, icosphere
 
 PER_SHAPE = {"intake", "render_views", "vit_features"}
-# overfit-fA/fB are only in the DAG with distill_map.surface: neural (the default is pl)
-PER_PAIR = {"align", "lift_matches", "cone_selection", "distill_map", "baseline_zoomout", "baseline_icp"}
+# overfit-fB is in the DAG with distill_map.surface: neural (the default); overfit-fA only with
+# neural_smoothness: surface_map
+PER_PAIR = {"align", "lift_matches", "cone_selection", "overfit_fB", "distill_map", "baseline_zoomout", "baseline_icp"}
 BASELINES = {"baseline_zoomout", "baseline_icp"}  # not needed by `demo`
 
 
@@ -63,11 +64,12 @@ def test_bim_is_in_the_dag_only_where_the_dataset_ships_its_maps(shared_data):
 
 
 def test_neural_surface_brings_the_overfit_stages_into_the_dag():
-    jobs = planned_jobs("all", "--config", "distill_map={surface: neural}")
+    jobs = planned_jobs("all")  # the default: surface neural, neural_smoothness h
     assert jobs["overfit_fB"] == 1 and "overfit_fA" not in jobs  # neural_smoothness h needs f_B only
     jobs = planned_jobs("all", "--config", "distill_map={surface: neural, neural_smoothness: surface_map}")
     assert jobs["overfit_fA"] == 1 and jobs["overfit_fB"] == 1
-    assert "overfit_fA" not in planned_jobs("all")  # surface: pl
+    jobs = planned_jobs("all", "--config", "distill_map={surface: pl}")
+    assert "overfit_fA" not in jobs and "overfit_fB" not in jobs
 
 
 def test_bad_config_stops_the_workflow_by_key_name():
@@ -126,7 +128,7 @@ def test_nothing_reruns_without_a_change(fake_workflow):
 
 def test_cut_slim_parameter_reruns_only_cut_slim_and_downstream(fake_workflow):
     jobs = planned_jobs("demo", "--config", "cut_slim={slim_max_iterations: 7}", cwd=fake_workflow)
-    assert set(jobs) == {"cut_slim", "distill_map", "evaluate", "demo"}
+    assert set(jobs) == {"cut_slim", "overfit_fB", "distill_map", "evaluate", "demo"}
     assert jobs["cut_slim"] == 2 and jobs["evaluate"] == 1
 
 
@@ -141,7 +143,7 @@ def test_library_change_reruns_the_stages_that_import_it(fake_workflow):
     helper.write_text(original + "VALUE = 2\n")
     try:
         jobs = planned_jobs("demo", cwd=fake_workflow)
-        assert set(jobs) == {"cut_slim", "distill_map", "evaluate", "demo"}
+        assert set(jobs) == {"cut_slim", "overfit_fB", "distill_map", "evaluate", "demo"}
     finally:
         helper.write_text(original)
     meshio = fake_workflow / "nssm" / "meshio.py"

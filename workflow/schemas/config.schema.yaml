@@ -411,11 +411,13 @@ properties:
       surface:
         type: string
         enum: [neural, pl]
-        default: pl
+        default: neural
         description: >
-          pl maps against B's exact piecewise-linear parameterisation (no neural surfaces needed);
-          neural maps against f_B from overfit-fB, and the smoothness term acts on the Jacobian of the
-          surface-to-surface map f_B o h o f_A^-1 (f_A from overfit-fA).
+          neural maps against B's neural surface f_B (stage overfit-fB); pl against B's exact
+          piecewise-linear parameterisation (no overfit stage). The final maps go through the exact
+          layouts either way. Measured (bench/results/surface.md): Acc neural 0.0983 / 0.0184 / 0.0724
+          against pl 0.1024 / 0.0208 / 0.0775 on three FAUST dev pairs, in about 10-20 % more time
+          (overfit-fB ~25 s); toy pair 0.030 against 0.046.
       neural_smoothness:
         type: string
         enum: [surface_map, h]

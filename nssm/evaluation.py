@@ -117,6 +117,9 @@ def run_evaluate(intake_a, intake_b, map_path, map_stage, adapter_name, root, sr
         raise DatasetError(f"{map_path}: face ids out of range for this pair's meshes -- it belongs to another pair")
     truth = load_ground_truth(adapter_name, root, src, tgt, a, b)
     result = evaluate_maps(a["vertices"], a["faces"], b["vertices"], b["faces"], map_ab, map_ba, truth, params)
+    if adapter_name == "shrec19":  # the track's own normalisation, beside our sqrt(area) one
+        track = metrics.shrec19_track_errors(b["vertices"], b["faces"], map_ab, truth.x, truth.y)
+        result["attrs"]["acc_shrec19_track"] = float(track.mean())
     method = "nssm" if map_stage == "distill-map" else map_stage.removeprefix("baseline-")
     attrs = {**result["attrs"], "method": method, "src": src, "tgt": tgt}
     write_artifact(

@@ -133,6 +133,8 @@ _register(
             ("acc_sym", "mean symmetry-tolerant error (NaN without a symmetric ground truth)"),
             ("bij", "mean of bij_errors"),
             ("inv", "fraction of flipped faces"),
+            ("acc_shrec19_track", "shrec19 only: mean error in the track's own normalisation (vertex map, "
+             "Dijkstra distance / per-pair diameter estimate; metrics.shrec19_track_errors)"),
             ("n_gt_rows", "ground-truth rows evaluated"),
             ("n_gt_rows_dropped", "rows dropped because intake removed one of their vertices"),
         ),

@@ -408,3 +408,41 @@ def cumulative_curve(errors: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
     if errors.size == 0:
         return np.zeros(thresholds.shape)
     return np.searchsorted(errors, thresholds, side="right") / errors.size
+
+
+def shrec19_track_errors(V_y: np.ndarray, F_y: np.ndarray, dense_map, x: np.ndarray, y: np.ndarray,
+                         chunk: int = 256) -> np.ndarray:
+    """SHREC'19's own errors (its ``1_compute_curves.m``, data README section 3): ``(k,) float64``.
+
+    The map's image of each row's source vertex ``x[k]`` is snapped to its nearest face corner
+    ``p_k`` (the track scores vertex maps); ``e_k = D(p_k, y[k]) / max D(P, Q)`` with ``D`` the
+    Dijkstra distance on Y's edge graph (Euclidean where disconnected) and the per-pair, method-
+    dependent denominator taken over the unique predicted vertices P and ground-truth vertices Q.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    V_y = np.asarray(V_y, dtype=np.float64)
+    F_y = np.asarray(F_y, dtype=np.int64)
+    face, bary = _check_map(dense_map, len(np.asarray(dense_map[0])), len(F_y), "dense_map")
+    x, y = np.asarray(x, dtype=np.int64), np.asarray(y, dtype=np.int64)
+    p = F_y[face[x], np.argmax(bary[x], axis=1)]
+    e = np.concatenate([F_y[:, [0, 1]], F_y[:, [1, 2]], F_y[:, [2, 0]]])
+    e = np.unique(np.sort(e, axis=1), axis=0)
+    length = np.linalg.norm(V_y[e[:, 0]] - V_y[e[:, 1]], axis=1)
+    graph = coo_matrix((length, (e[:, 0], e[:, 1])), shape=(len(V_y), len(V_y))).tocsr()
+    P, Q = np.unique(p), np.unique(y)
+    q_index = np.searchsorted(Q, y)
+    pair_distance = np.empty(len(x))
+    diameter = 0.0
+    for start in range(0, len(Q), chunk):
+        sources = Q[start : start + chunk]
+        D = dijkstra(graph, directed=False, indices=sources)
+        far = ~np.isfinite(D)
+        if far.any():
+            r, c = np.nonzero(far)
+            D[r, c] = np.linalg.norm(V_y[sources[r]] - V_y[c], axis=1)
+        diameter = max(diameter, float(D[:, P].max()))
+        rows = np.flatnonzero((q_index >= start) & (q_index < start + len(sources)))
+        pair_distance[rows] = D[q_index[rows] - start, p[rows]]
+    return pair_distance / diameter if diameter > 0 else np.zeros(len(x))

@@ -249,3 +249,22 @@ def test_toy_ground_truth_is_a_clean_bijection():
     sample = np.arange(0, len(Va), 5)
     # measured 3e-4 ("project"); "nearest" quantises to B's vertices: 6e-3
     assert M.bijectivity(Va, Fa, Fb, ab, ba, vertices=sample).bij < 0.002
+
+
+def test_shrec19_track_errors_known_answers():
+    """The track's rule on a flat strip: identity -> 0; a shift by one column -> edge length / diameter."""
+    n = 6  # a 6 x 2 strip of unit squares, vertex (i, j) = i + n * j
+    V = np.array([[i, j, 0.0] for j in range(2) for i in range(n)], dtype=np.float64)
+    F = np.array([f for i in range(n - 1) for f in ([i, i + 1, i + n], [i + 1, i + n + 1, i + n])], dtype=np.int64)
+    x = np.arange(len(V))
+    identity = M.identity_map(len(V), F)
+    np.testing.assert_allclose(M.shrec19_track_errors(V, F, identity, x, x), 0.0)
+    # every vertex mapped one column to the right (the last column stays): errors 1 / diameter
+    target = np.array([min(i + 1, n - 1) + n * j for j in range(2) for i in range(n)])
+    shifted = M.vertex_map_to_dense(target, len(V), F)
+    e = M.shrec19_track_errors(V, F, shifted, x, x)
+    # P = columns 1..5, Q = all vertices. The diagonals join (i+1, 0) and (i, 1), so they shorten
+    # (0, 1) -> (5, 0) to 5 but not (0, 0) -> (5, 1): 5 along + 1 up = 6 is the largest P x Q distance
+    diameter = 6.0
+    expected = np.where(np.isin(np.arange(len(V)) % n, [n - 1]), 0.0, 1.0) / diameter
+    np.testing.assert_allclose(e, expected, atol=1e-12)

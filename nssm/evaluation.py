@@ -27,6 +27,7 @@ class GroundTruth:
     y: np.ndarray  # (k,) int64 vertices of B
     y_sym: np.ndarray | None  # (k,) int64 symmetric partners on B, if the dataset has them
     n_dropped: int
+    shrec19_track: bool = False  # also score in the SHREC'19 track's own normalisation
 
 
 def load_ground_truth(adapter_name: str, root, src: str, tgt: str, intake_a, intake_b) -> GroundTruth:
@@ -64,7 +65,8 @@ def load_ground_truth(adapter_name: str, root, src: str, tgt: str, intake_a, int
     n_dropped = int((~keep).sum())
     if keep.sum() == 0:
         raise DatasetError(f"{root}: no ground-truth row of {src} -> {tgt} survives intake")
-    return GroundTruth(x=xa[keep], y=yb[keep], y_sym=ys, n_dropped=n_dropped)
+    return GroundTruth(x=xa[keep], y=yb[keep], y_sym=ys, n_dropped=n_dropped,
+                       shrec19_track=adapter_name == "shrec19")
 
 
 def evaluate_maps(VA, FA, VB, FB, map_ab, map_ba, truth: GroundTruth, params: dict) -> dict:
@@ -95,6 +97,8 @@ def evaluate_maps(VA, FA, VB, FB, map_ab, map_ba, truth: GroundTruth, params: di
         "n_gt_rows": int(len(truth.x)),
         "n_gt_rows_dropped": truth.n_dropped,
     }
+    if truth.shrec19_track:  # the track's own normalisation, beside our sqrt(area) one
+        attrs["acc_shrec19_track"] = float(metrics.shrec19_track_errors(VB, FB, map_ab, truth.x, truth.y).mean())
     return {"arrays": arrays, "attrs": attrs}
 
 
@@ -117,9 +121,6 @@ def run_evaluate(intake_a, intake_b, map_path, map_stage, adapter_name, root, sr
         raise DatasetError(f"{map_path}: face ids out of range for this pair's meshes -- it belongs to another pair")
     truth = load_ground_truth(adapter_name, root, src, tgt, a, b)
     result = evaluate_maps(a["vertices"], a["faces"], b["vertices"], b["faces"], map_ab, map_ba, truth, params)
-    if adapter_name == "shrec19":  # the track's own normalisation, beside our sqrt(area) one
-        track = metrics.shrec19_track_errors(b["vertices"], b["faces"], map_ab, truth.x, truth.y)
-        result["attrs"]["acc_shrec19_track"] = float(track.mean())
     method = "nssm" if map_stage == "distill-map" else map_stage.removeprefix("baseline-")
     attrs = {**result["attrs"], "method": method, "src": src, "tgt": tgt}
     write_artifact(

@@ -422,13 +422,14 @@ def shrec19_track_errors(V_y: np.ndarray, F_y: np.ndarray, dense_map, x: np.ndar
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
+    from .topology import undirected_edges
+
     V_y = np.asarray(V_y, dtype=np.float64)
     F_y = np.asarray(F_y, dtype=np.int64)
     face, bary = _check_map(dense_map, len(np.asarray(dense_map[0])), len(F_y), "dense_map")
     x, y = np.asarray(x, dtype=np.int64), np.asarray(y, dtype=np.int64)
     p = F_y[face[x], np.argmax(bary[x], axis=1)]
-    e = np.concatenate([F_y[:, [0, 1]], F_y[:, [1, 2]], F_y[:, [2, 0]]])
-    e = np.unique(np.sort(e, axis=1), axis=0)
+    e, _ = undirected_edges(F_y)
     length = np.linalg.norm(V_y[e[:, 0]] - V_y[e[:, 1]], axis=1)
     graph = coo_matrix((length, (e[:, 0], e[:, 1])), shape=(len(V_y), len(V_y))).tocsr()
     P, Q = np.unique(p), np.unique(y)

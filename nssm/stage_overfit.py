@@ -37,13 +37,13 @@ def run_overfit(cut_path, out_path, side: str, params: dict, threads: int = 1, c
     import torch
 
     from .artifact import StageClock, read_artifact, write_artifact
-    from .neural_surface import SurfaceSamples, fidelity_report, overfit
+    from .neural_surface import NeuralSurfaceError, SurfaceSamples, fidelity_report, overfit
 
     clock = StageClock()
     torch.set_num_threads(threads)
     cut = read_artifact(cut_path, "cut-slim")
     if cut.attrs["side"] != side:
-        raise ValueError(f"{cut_path} is the cut of side {cut.attrs['side']}, not {side}")
+        raise NeuralSurfaceError(f"{cut_path} is the cut of side {cut.attrs['side']}, not {side}: pass cut-slim-{side}.h5")
     samples = SurfaceSamples(cut["uv"], cut["faces"], cut["xyz"])
     # Beside the artifact and not owned by Snakemake: a killed job resumes from it.
     checkpoint = Path(out_path).with_name(Path(out_path).name + ".checkpoint")

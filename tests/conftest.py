@@ -50,3 +50,41 @@ def torus(n_major=24, n_minor=12, R=1.0, r=0.35):
     if signed_volume(V, F) < 0:
         F = F[:, [0, 2, 1]]
     return V, F
+
+
+def intake_artifact(path, V, F):
+    """A minimal intake artifact of an already clean mesh (identity numbering and transform)."""
+    from nssm.artifact import write_artifact
+
+    n = len(V)
+    write_artifact(path, "intake", {
+        "vertices": V, "faces": F, "input_vertex_index": np.arange(n), "input_face_index": np.arange(len(F)),
+        "vertex_from_input": np.arange(n), "transform": np.eye(4), "transform_inverse": np.eye(4)}, params={})
+    return path
+
+
+def copy_workflow(root, fake_stage):
+    """A copy of the workflow in ``root`` whose stages after intake are test doubles:
+    ``fake_stage(script_name)`` gives each double's source. Returns ``root``."""
+    import shutil
+
+    for name in ("Snakefile", "workflow", "nssm", "scripts"):
+        src = REPO / name
+        (shutil.copytree if src.is_dir() else shutil.copy)(src, root / name)
+    (root / "stages").mkdir()
+    shutil.copy(REPO / "stages" / "intake.py", root / "stages" / "intake.py")
+    for script in (REPO / "stages").glob("*.py"):
+        if script.name != "intake.py":
+            (root / "stages" / script.name).write_text(fake_stage(script.name))
+    return root
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread():
+    """The test machine is shared; one torch thread is faster under load."""
+    import torch
+
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(old)

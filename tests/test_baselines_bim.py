@@ -8,14 +8,14 @@ import zipfile
 import numpy as np
 import pytest
 
-from nssm.artifact import read_artifact, write_artifact
+from nssm.artifact import read_artifact
 from nssm.baseline_bim import bim_maps, bim_maps_path, dataset_baselines, stored_result_baselines
 from nssm.errors import DatasetError
 from nssm.groundtruth import bim_benchmark_errors, read_tosca_bim_map
 from nssm.meshio import read_mesh
 from nssm.report import collect, stored_readers
 
-from conftest import REPO, icosphere
+from conftest import REPO, icosphere, intake_artifact
 
 
 def test_bim_applies_only_to_datasets_that_ship_it():
@@ -75,21 +75,13 @@ def test_missing_bim_files_name_the_file(tmp_path):
         bim_maps(one_way, "a", "b", _intake(V2, F2), ia)
 
 
-def _intake_artifact(path, V, F):
-    n = len(V)
-    write_artifact(path, "intake", {
-        "vertices": V, "faces": F, "input_vertex_index": np.arange(n), "input_face_index": np.arange(len(F)),
-        "vertex_from_input": np.arange(n), "transform": np.eye(4), "transform_inverse": np.eye(4)}, params={})
-    return path
-
-
 def test_the_stage_on_a_tosca_pair_and_its_specific_error(shared_data, tmp_path):
     root = shared_data / "tosca_noniso"
     src, tgt = "8_gorilla_01", "8_man_01"
     paths = {}
     for shape in (src, tgt):
         V, F = read_mesh(root / "vtx_5k" / f"{shape}.off")
-        paths[shape] = _intake_artifact(tmp_path / f"{shape}.h5", V, F)
+        paths[shape] = intake_artifact(tmp_path / f"{shape}.h5", V, F)
     archive = root / "vtx_5k" / "maps" / "BIM.zip"
     out = tmp_path / "bim.h5"
     cmd = [sys.executable, str(REPO / "stages" / "baseline-bim.py"), "--intake-a", str(paths[src]),

@@ -16,7 +16,7 @@ from nssm.matching import run_align
 from nssm.meshio import read_mesh
 from nssm.render import _rot_x, _rot_y, render_views
 
-from conftest import REPO
+from conftest import REPO, intake_artifact
 
 N_YAW = 20
 
@@ -99,19 +99,11 @@ def test_icp_without_the_alignment_is_stuck_on_a_turned_copy():
     assert ev["attrs"]["acc"] > 0.05
 
 
-def _intake_artifact(path, V, F):
-    n = len(V)
-    write_artifact(path, "intake", {
-        "vertices": V, "faces": F, "input_vertex_index": np.arange(n), "input_face_index": np.arange(len(F)),
-        "vertex_from_input": np.arange(n), "transform": np.eye(4), "transform_inverse": np.eye(4)}, params={})
-    return path
-
-
 def test_the_stage_cli_writes_a_dense_map_artifact(tmp_path):
     VA, FA = _creature()
     yaw = 360.0 * 15 / N_YAW
     VB = VA @ _rot_y(yaw).T + 0.01
-    a, b = _intake_artifact(tmp_path / "a.h5", VA, FA), _intake_artifact(tmp_path / "b.h5", VB, FA)
+    a, b = intake_artifact(tmp_path / "a.h5", VA, FA), intake_artifact(tmp_path / "b.h5", VB, FA)
     write_artifact(tmp_path / "align.h5", "align", {"scores": np.zeros(N_YAW)}, params={"enabled": True},
                    attrs={"shift": 5, "n_yaw": N_YAW, "yaw_deg_of_b": yaw, "margin": 2.0, "backend": "embedded"})
     out = tmp_path / "icp.h5"

@@ -28,7 +28,7 @@ from nssm.artifact import read_artifact, write_artifact
 from nssm.errors import ArtifactError
 from nssm.meshio import write_off
 
-from conftest import REPO, icosphere
+from conftest import REPO, copy_workflow, icosphere
 
 FAULTS = {"injected": 0, "survived": 0}
 
@@ -247,14 +247,7 @@ def snakemake(root, *args, check=True):
 @pytest.fixture(scope="module")
 def poisoned_batch(tmp_path_factory):
     root = tmp_path_factory.mktemp("faults")
-    for name in ("Snakefile", "workflow", "nssm", "scripts"):
-        src = REPO / name
-        (shutil.copytree if src.is_dir() else shutil.copy)(src, root / name)
-    (root / "stages").mkdir()
-    shutil.copy(REPO / "stages" / "intake.py", root / "stages" / "intake.py")
-    for script in (REPO / "stages").glob("*.py"):
-        if script.name != "intake.py":
-            (root / "stages" / script.name).write_text(FAKE_EVALUATE if script.name == "evaluate.py" else FAKE_STAGE)
+    copy_workflow(root, lambda name: FAKE_EVALUATE if name == "evaluate.py" else FAKE_STAGE)
     pairs = _write_meshes(root / "meshes")
     config = yaml.safe_load((REPO / "config.yaml").read_text())
     config["datasets"] = {"toy": {"adapter": "toy", "root": "meshes", "pairs": "meshes/pairs.txt"}}

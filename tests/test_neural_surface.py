@@ -27,12 +27,7 @@ GRID = NeuralSurfaceConfig(hidden=32, blocks=1, grid_levels=3, grid_base=8, grid
 FAST = OverfitParams(iterations=400, batch=512, lr=1e-2, check_every=100, early_stop_error=0.0, checkpoint_every=50)
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _threads():
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

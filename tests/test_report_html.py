@@ -1,7 +1,6 @@
 """The HTML batch report: tables, curves, thumbnails, the resolved config, failed pairs with their errors."""
 
 import re
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -14,7 +13,7 @@ from nssm.config import validate_config
 from nssm.meshio import write_off
 from nssm.report_html import log_error, pair_failure, write_report
 
-from conftest import REPO, icosphere
+from conftest import REPO, copy_workflow, icosphere
 
 PNG = bytes.fromhex("89504e470d0a1a0a0000000d4948445200000001000000010806000000"
                     "1f15c4890000000d49444154789c6360000002000154a24f5d0000000049454e44ae426082")
@@ -143,14 +142,7 @@ FAKE = textwrap.dedent(
 def test_report_target_writes_the_page_even_when_a_pair_fails(tmp_path):
     root = tmp_path / "wf"
     root.mkdir()
-    for name in ("Snakefile", "workflow", "nssm", "scripts"):
-        src = REPO / name
-        (shutil.copytree if src.is_dir() else shutil.copy)(src, root / name)
-    (root / "stages").mkdir()
-    shutil.copy(REPO / "stages" / "intake.py", root / "stages" / "intake.py")
-    for script in (REPO / "stages").glob("*.py"):
-        if script.name != "intake.py":
-            (root / "stages" / script.name).write_text(FAKE)
+    copy_workflow(root, lambda name: FAKE)
     meshes = root / "meshes"
     meshes.mkdir()
     for name, sub in (("s1", 1), ("s2", 2)):

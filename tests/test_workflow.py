@@ -1,7 +1,6 @@
 """The Snakemake DAG: job lists, schema rejection, the rerun rules, and a smoke run on the toy pair."""
 
 import re
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -13,7 +12,7 @@ import yaml
 from nssm.artifact import read_artifact
 from nssm.meshio import write_off
 
-from conftest import REPO, icosphere
+from conftest import REPO, copy_workflow, icosphere
 
 PER_SHAPE = {"intake", "render_views", "vit_features"}
 # overfit-fB is in the DAG with distill_map.surface: neural (the default); overfit-fA only with
@@ -96,17 +95,9 @@ FAKE_STAGE = textwrap.dedent(
 def fake_workflow(tmp_path_factory):
     """A copy of the workflow whose stages after intake are test doubles, on two small spheres."""
     root = tmp_path_factory.mktemp("wf")
-    for name in ("Snakefile", "workflow", "nssm"):
-        src = REPO / name
-        (shutil.copytree if src.is_dir() else shutil.copy)(src, root / name)
-    (root / "stages").mkdir()
-    shutil.copy(REPO / "stages" / "intake.py", root / "stages" / "intake.py")
+    copy_workflow(root, lambda name: FAKE_STAGE.format(
+        extra_import="import nssm.cut_helper_for_test" if name == "cut-slim.py" else ""))
     (root / "nssm" / "cut_helper_for_test.py").write_text("VALUE = 1\n")
-    for script in (REPO / "stages").glob("*.py"):
-        if script.name == "intake.py":
-            continue
-        extra = "import nssm.cut_helper_for_test" if script.name == "cut-slim.py" else ""
-        (root / "stages" / script.name).write_text(FAKE_STAGE.format(extra_import=extra))
     meshes = root / "meshes"
     meshes.mkdir()
     for name, sub in (("s1", 1), ("s2", 2)):

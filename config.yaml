@@ -63,6 +63,11 @@ vit_features:
 
 align:
   enabled: true
+  method: auto            # surface for the embedded backend, views (the paper's) for dinov2
+  surface_position_weight: 0.5
+  surface_normal_weight: 1.0
+  surface_samples: 1500
+  surface_refine_candidates: 3
 
 lift_matches:
   foreground_only: true

@@ -1,5 +1,10 @@
 #!/usr/bin/env python
-"""Benchmark of yaw alignment (view-string matching) with the embedded backend on FAUST dev shapes.
+"""Benchmark of the views alignment method (view-string matching) with the embedded backend on FAUST dev shapes.
+
+Since the surface method became the embedded default, see bench/bench_align_surface.py (known yaw)
+and bench/bench_batch_summary.py (all 97 dev pairs against the ground truth's yaw). Note on (b)
+below: the dev pairs are not all co-aligned; the pose-8 shapes face ~100 degrees away (the
+ground truth's yaw, nssm.match_quality.ground_truth_yaw), so "expected 0" is wrong for them.
 
 (a) Known yaw: each shape is rotated about +Y by every grid multiple k * 360/n_yaw degrees, passed
 through intake, its roll-0 view of every yaw is rendered (the views ``align_views`` picks on the

@@ -2,8 +2,11 @@
 """Summary of a batch's first half (views -> matches -> cones -> layouts) from its artifacts.
 
 For every pair of the dataset's pair list whose artifacts exist under ``--results``:
-* alignment: the align stage's shift against ``--expected-shift`` (FAUST registrations share one
-  pose frame: 0), as exact / off by one yaw step / wrong;
+* alignment: the align stage's shift against the ground truth's yaw (nssm.match_quality.ground_truth_yaw,
+  a trimmed rigid fit about +Y through the dataset's correspondences), as exact (the grid step nearest to
+  it) / off by one step / wrong, separately for rigidly related pairs and for twisted ones (the yaws of
+  the height slices stray more than one step from the fit: faust_r's pose 8 turns feet and head ~100
+  degrees apart, so no single yaw is right there);
 * fuzzy-match quality against the ground truth (nssm.match_quality: geodesic error / sqrt(area));
 * cone-selection (tau lowered?) and both cut+SLIM layouts (flips, Tutte fallback, the stage's checks).
 
@@ -28,7 +31,24 @@ import yaml  # noqa: E402
 from nssm.artifact import read_artifact  # noqa: E402
 from nssm.config import validate_config  # noqa: E402
 from nssm.datasets import read_pairs  # noqa: E402
-from nssm.match_quality import pair_match_quality  # noqa: E402
+from nssm.evaluation import load_ground_truth  # noqa: E402
+from nssm.match_quality import (  # noqa: E402
+    ground_truth_yaw,
+    ground_truth_yaw_spread,
+    nearest_shift,
+    pair_match_quality,
+    yaw_error_deg,
+)
+
+
+def truth_yaw(results, dataset, adapter, root, src, tgt):
+    """(yaw of B relative to A from the ground truth, spread over height slices), degrees."""
+    base = results / dataset / "shapes"
+    a = read_artifact(base / src / "intake.h5", "intake")
+    b = read_artifact(base / tgt / "intake.h5", "intake")
+    truth = load_ground_truth(adapter, root, src, tgt, a, b)
+    yaw = ground_truth_yaw(a["vertices"], b["vertices"], truth.x, truth.y)
+    return yaw, ground_truth_yaw_spread(a["vertices"], b["vertices"], truth.x, truth.y, yaw)
 
 
 def main():
@@ -36,7 +56,6 @@ def main():
     ap.add_argument("--results", type=Path, default=Path("results"))
     ap.add_argument("--dataset", default="faust_r")
     ap.add_argument("--config", type=Path, default=REPO / "config.yaml")
-    ap.add_argument("--expected-shift", type=int, default=0)
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
     t0 = time.perf_counter()
@@ -54,9 +73,16 @@ def main():
         if (d / "align.h5").exists():
             a = read_artifact(d / "align.h5", "align")
             n_yaw = len(a["scores"])
-            delta = (int(a.attrs["shift"]) - args.expected_shift) % n_yaw
-            kind = "exact" if delta == 0 else ("off-by-one" if delta in (1, n_yaw - 1) else "wrong")
-            align_rows.append((src, tgt, int(a.attrs["shift"]), kind, float(a.attrs["margin"])))
+            step = 360.0 / n_yaw
+            yaw, spread = truth_yaw(args.results, args.dataset, entry["adapter"], root, src, tgt)
+            shift = int(a.attrs["shift"])
+            error = yaw_error_deg(shift, n_yaw, yaw)
+            kind = ("exact" if shift == nearest_shift(yaw, n_yaw) else
+                    "off-by-one" if error <= 1.5 * step else "wrong")
+            refined = a.attrs.get("yaw_refined_deg")
+            refined_error = None if refined is None else abs((float(refined) - yaw + 180.0) % 360.0 - 180.0)
+            align_rows.append((src, tgt, shift, kind, float(a.attrs["margin"]), yaw, spread, error, refined_error,
+                               str(a.attrs.get("method", "views"))))
         else:
             missing["align"] += 1
         if (d / "lift-matches.h5").exists():
@@ -78,26 +104,42 @@ def main():
 
     out = [f"# Batch summary: {args.dataset} ({len(pairs)} pairs in the list)", "", "```",
            "python " + " ".join(shlex.quote(a) for a in sys.argv), "```", ""]
-    kinds = {k: sum(r[3] == k for r in align_rows) for k in ("exact", "off-by-one", "wrong")}
-    out += [f"## Alignment ({len(align_rows)} pairs, expected shift {args.expected_shift} of {n_yaw})", "",
-            "| exact | off by one step | wrong | fraction exact | fraction within one step |", "|---|---|---|---|---|",
-            f"| {kinds['exact']} | {kinds['off-by-one']} | {kinds['wrong']} | "
-            f"{kinds['exact'] / max(len(align_rows), 1):.3f} | "
-            f"{(kinds['exact'] + kinds['off-by-one']) / max(len(align_rows), 1):.3f} |", "",
-            "Not exact: " + ", ".join(f"{s}-{t}: {sh} ({k}, margin {m:.3f})" for s, t, sh, k, m in align_rows
-                                      if k != "exact"), ""]
+    out += [f"## Alignment ({len(align_rows)} pairs, {n_yaw} yaw steps; method "
+            f"{', '.join(sorted({r[9] for r in align_rows}))})", "",
+            "Truth: the ground truth's trimmed rigid yaw. Rigid pairs: every height slice's yaw within one step of it; "
+            "twisted: not (no single yaw is right).", "",
+            "| pairs | n | exact | off by one step | wrong | fraction exact | fraction within one step | "
+            "median error (deg) | median error of the refined yaw (deg) |", "|---|---|---|---|---|---|---|---|---|"]
+    for label, rows in (("all", align_rows), ("rigid", [r for r in align_rows if r[6] <= 360.0 / n_yaw]),
+                        ("twisted", [r for r in align_rows if r[6] > 360.0 / n_yaw])):
+        if not rows:
+            continue
+        kinds = {k: sum(r[3] == k for r in rows) for k in ("exact", "off-by-one", "wrong")}
+        refined = [r[8] for r in rows if r[8] is not None]
+        out.append(f"| {label} | {len(rows)} | {kinds['exact']} | {kinds['off-by-one']} | {kinds['wrong']} | "
+                   f"{kinds['exact'] / len(rows):.3f} | {(kinds['exact'] + kinds['off-by-one']) / len(rows):.3f} | "
+                   f"{np.median([r[7] for r in rows]):.1f} | "
+                   f"{np.median(refined) if refined else float('nan'):.1f} |")
+    out += ["", "Not exact (pair: shift found, truth yaw, slice spread, error):", ""]
+    out += [f"- {s}-{t}: {sh} ({k}; truth {y:.1f} deg, spread {sp:.0f}, error {e:.1f}, margin {m:.3f})"
+            for s, t, sh, k, m, y, sp, e, _, _ in align_rows if k != "exact"]
+    out.append("")
+    exact_pairs = {(r[0], r[1]) for r in align_rows if r[3] == "exact"}
     if quality:
         means = np.array([q["mean"] for _, _, q in quality])
-        exact = np.array([q["shift"] == args.expected_shift for _, _, q in quality])
+        exact = np.array([(s, t) in exact_pairs for s, t, _ in quality])
         out += [f"## Fuzzy-match quality ({len(quality)} pairs; geodesic error / sqrt(area))", "",
                 "| pairs | mean of pair means | median of pair means | mean, exactly aligned pairs | mean, others | "
-                "matches per pair (median) | share <= 0.05 (mean) | share <= 0.1 (mean) |", "|---|---|---|---|---|---|---|---|",
+                "matches per pair (median) | share <= 0.05 (mean) | share <= 0.1 (mean) | mean, mutual matches only | "
+                "mean over source faces (paper's face-wise rule) |", "|---|---|---|---|---|---|---|---|---|---|",
                 f"| {len(quality)} | {means.mean():.4f} | {np.median(means):.4f} | "
                 f"{means[exact].mean() if exact.any() else float('nan'):.4f} | "
                 f"{means[~exact].mean() if (~exact).any() else float('nan'):.4f} | "
                 f"{int(np.median([q['n'] for _, _, q in quality]))} | "
                 f"{np.mean([q['le_0.05'] for _, _, q in quality]):.3f} | "
-                f"{np.mean([q['le_0.1'] for _, _, q in quality]):.3f} |", ""]
+                f"{np.mean([q['le_0.1'] for _, _, q in quality]):.3f} | "
+                f"{np.mean([q['mutual_mean'] for _, _, q in quality]):.4f} | "
+                f"{np.mean([q['face_mean'] for _, _, q in quality]):.4f} |", ""]
     if layout:
         n = len(layout)
         out += [f"## Cones and cut+SLIM layouts ({n // 2} pairs, {n} sides)", "",

@@ -83,7 +83,8 @@ def run_icp(intake_a, intake_b, align_path, out_path, params: dict, code_fingerp
     a = read_artifact(intake_a, "intake", fields=["vertices", "faces"])
     b = read_artifact(intake_b, "intake", fields=["vertices", "faces"])
     align = read_artifact(align_path, "align", fields=["scores"])
-    yaw = float(align.attrs["yaw_deg_of_b"]) if params["use_alignment"] else 0.0
+    # the surface method's refined yaw is finer than the grid step the views need
+    yaw = float(align.attrs.get("yaw_refined_deg", align.attrs["yaw_deg_of_b"])) if params["use_alignment"] else 0.0
     result = icp_maps(a["vertices"], a["faces"], b["vertices"], b["faces"], yaw_deg=yaw, scale=params["scale"],
                       max_iterations=params["max_iterations"], threshold=params["threshold"])
     arrays = {k: result[k] for k in ("map_ab_face", "map_ab_bary", "map_ba_face", "map_ba_bary", "transform")}

@@ -163,7 +163,8 @@ def embedded_features(V, F, views: dict, params: dict, progress: bool = True) ->
         foreground[v] = fg.reshape(gh, gw)
     if not foreground.any():
         raise FeatureError("no view has a single foreground patch; check the render-views artifact")
-    return {"match": match, "foreground": foreground, "saliency": foreground.astype(np.float32)}
+    return {"match": match, "foreground": foreground, "saliency": foreground.astype(np.float32),
+            "vertex_descriptor": wks.astype(np.float32)}
 
 
 # ------------------------------------------------------------------------------------ dinov2
@@ -224,6 +225,9 @@ def run_vit_features(views_path, intake_path, out_path, params: dict, threads: i
         out = dinov2_features(views, params, onnx, threads)
         align = out["align_all"][a_views]
         rule = "pca"
+        # the surface alignment method compares per-vertex WKS whatever the view backend
+        out["vertex_descriptor"] = wave_kernel_signature(mesh["vertices"], mesh["faces"], params["embedded_n_eigenpairs"],
+                                                         params["embedded_n_descriptors"]).astype(np.float32)
     empty = np.flatnonzero(~out["foreground"].any(axis=(1, 2)))
     if len(empty):
         log.warning("%s: %d of %d views have no foreground patch (first: view %d)", views_path, len(empty),
@@ -239,6 +243,7 @@ def run_vit_features(views_path, intake_path, out_path, params: dict, threads: i
             "align_view": a_views,
             "foreground": out["foreground"],
             "saliency": out["saliency"].astype(np.float32),
+            "vertex_descriptor": out["vertex_descriptor"],
         },
         params=params,
         inputs={"views": views_path, "intake": intake_path},

@@ -238,6 +238,8 @@ _register(
             Field("align_view", "int64", ("a",), "the view index of each row of `align` (one per yaw, in yaw order)"),
             Field("foreground", "bool", ("v", "gh", "gw"), "foreground patches (per shape)"),
             Field("saliency", "float32", ("v", "gh", "gw"), "CLS-attention saliency in [0,1] (embedded: coverage)"),
+            Field("vertex_descriptor", "float32", ("n", "e"),
+                  "per-vertex WKS, unit rows (both backends; what align's surface method compares)"),
         ),
         attrs=(
             ("backend", "embedded or dinov2 (what `auto` chose)"),
@@ -254,8 +256,9 @@ _register(
         stage="align",
         doc=(
             "One per pair. Rotation of B about +Y on the shared yaw grid: view i of A shows the same side as view "
-            "(i + shift) mod n_yaw of B. The score of shift s is the sum over yaws of best-buddy counts between the "
-            "roll-0 views."
+            "(i + shift) mod n_yaw of B. Method `views`: the score of shift s is the sum over yaws of best-buddy counts "
+            "between the roll-0 views. Method `surface`: best buddies of per-vertex [WKS, position, normal] with A "
+            "turned by the yaw of s, then refined to a continuous yaw whose nearest grid step is the shift."
         ),
         fields=(Field("scores", "float64", ("n_yaw",), "score of every shift"),),
         attrs=(
@@ -263,6 +266,8 @@ _register(
             ("yaw_deg_of_b", "B is A rotated by this angle about +Y"),
             ("margin", "best score / second best"),
             ("backend", "feature backend used"),
+            ("method", "views, surface or none (align disabled)"),
+            ("yaw_refined_deg", "surface method only: the refined continuous yaw of B relative to A"),
         ),
     )
 )

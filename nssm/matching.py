@@ -51,6 +51,117 @@ def alignment_scores(align_a: np.ndarray, fg_a: np.ndarray, align_b: np.ndarray,
     return np.array([sum(counts[i, (i + s) % n] for i in range(n)) for s in range(n)])
 
 
+def farthest_point_samples(points: np.ndarray, k: int) -> np.ndarray:
+    """``k`` indices spread over ``points`` by farthest-point sampling, starting at the point farthest from
+    the centroid. Written out because pyFM's version starts at an unseeded random point and the align
+    stage must be deterministic."""
+    points = np.asarray(points, dtype=np.float64)
+    if k >= len(points):
+        return np.arange(len(points))
+    chosen = [int(np.argmax(((points - points.mean(0)) ** 2).sum(1)))]
+    dist = ((points - points[chosen[0]]) ** 2).sum(1)
+    for _ in range(k - 1):
+        chosen.append(int(np.argmax(dist)))
+        dist = np.minimum(dist, ((points - points[chosen[-1]]) ** 2).sum(1))
+    return np.array(chosen, dtype=np.int64)
+
+
+def yaw_rotation(theta: float) -> np.ndarray:
+    """Rotation by ``theta`` radians about +Y (x' = cos x + sin z)."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def surface_samples(vertices: np.ndarray, faces: np.ndarray, descriptor: np.ndarray, n_samples: int) -> dict:
+    """What surface alignment compares of one shape: ``n_samples`` farthest-point vertices with their
+    position about the area centroid, unit normal and descriptor row."""
+    import igl
+
+    V = np.asarray(vertices, dtype=np.float64)
+    F = np.asarray(faces, dtype=np.int64)
+    if len(descriptor) != len(V):
+        raise MatchingError(f"{len(descriptor)} vertex descriptors for {len(V)} vertices")
+    area = igl.doublearea(V, F)
+    centroid = (area[:, None] * V[F].mean(1)).sum(0) / area.sum()
+    normals = igl.per_vertex_normals(V, F)
+    idx = farthest_point_samples(V, n_samples)
+    return {"points": V[idx] - centroid, "normals": normals[idx], "descriptor": np.asarray(descriptor, np.float64)[idx]}
+
+
+def joint_best_buddies(a: dict, b: dict, theta: float, position_weight: float, normal_weight: float):
+    """Mutual nearest neighbours of ``[descriptor, w_p * point, w_n * normal]`` with A turned by ``theta``
+    about +Y: ``(count, rows of A, rows of B)``."""
+    rot = yaw_rotation(theta)
+
+    def joint(s, r):
+        return np.hstack([s["descriptor"], position_weight * s["points"] @ r.T,
+                          normal_weight * s["normals"] @ r.T]).astype(np.float32)
+
+    xa, xb = joint(a, rot), joint(b, np.eye(3))
+    dist = (xa**2).sum(1)[:, None] + (xb**2).sum(1)[None, :] - 2.0 * xa @ xb.T
+    ab, ba = dist.argmin(1), dist.argmin(0)
+    mutual = np.flatnonzero(ba[ab] == np.arange(len(xa)))
+    return len(mutual), mutual, ab[mutual]
+
+
+def trimmed_yaw_fit(pa: np.ndarray, pb: np.ndarray, keep: float = 0.5, iterations: int = 5) -> float:
+    """Yaw (radians) of the rotation about +Y taking points ``pa`` onto ``pb`` (row-paired), refitted on the
+    ``keep`` share with the smallest residuals so that mismatched limbs do not pull it."""
+    weight = np.ones(len(pa))
+    theta = 0.0
+    for _ in range(iterations):
+        ca = (weight[:, None] * pa).sum(0) / weight.sum()
+        cb = (weight[:, None] * pb).sum(0) / weight.sum()
+        a, b = pa - ca, pb - cb
+        theta = float(np.arctan2((weight * (a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2])).sum(),
+                                 (weight * (a[:, 0] * b[:, 0] + a[:, 2] * b[:, 2])).sum()))
+        residual = np.linalg.norm(a @ yaw_rotation(theta).T - b, axis=1)
+        weight = (residual <= np.quantile(residual, keep)).astype(float)
+    return theta
+
+
+def surface_alignment(a: dict, b: dict, n_yaw: int, position_weight: float, normal_weight: float,
+                      refine_candidates: int, refine_iterations: int = 4):
+    """Alignment on the surfaces themselves rather than on views (:func:`surface_samples` of A and B).
+
+    ``score[s]`` counts the joint best buddies (:func:`joint_best_buddies`) with A turned by the yaw
+    shift s stands for (B = A rotated by -s steps). Then the ``refine_candidates`` best shifts are
+    refined: fit the yaw to their best buddies (:func:`trimmed_yaw_fit`), recount, repeat; the refined
+    yaw with the most best buddies wins and the shift is the grid step nearest to it.
+
+    Why not views: intrinsic descriptors cannot tell a view from its mirror and the 2D views lose depth;
+    in 3D the position and normal terms break the symmetries while the WKS term keeps torso on torso
+    and hand on hand. On the 97 FAUST dev pairs this recovers the grid yaw nearest the ground truth's
+    on 64 of the 69 rigidly related pairs, against 53 for the view strings
+    (bench/results/faust_r_views_layouts.md, bench/results/align_surface.md).
+
+    Returns ``(scores (n_yaw,), shift, refined yaw of B relative to A in degrees)``.
+    """
+    if n_yaw < 1:
+        raise MatchingError(f"n_yaw must be positive, got {n_yaw}")
+    step = 2.0 * np.pi / n_yaw
+    scores = np.array([joint_best_buddies(a, b, -s * step, position_weight, normal_weight)[0]
+                       for s in range(n_yaw)], dtype=np.float64)
+    shift = choose_shift(scores)
+    theta = -shift * step
+    if refine_candidates > 0:
+        best = None
+        for candidate in np.argsort(-scores, kind="stable")[:refine_candidates]:
+            t = -int(candidate) * step
+            for _ in range(refine_iterations):
+                count, ia, ib = joint_best_buddies(a, b, t, position_weight, normal_weight)
+                if count < 3:
+                    break
+                t = trimmed_yaw_fit(a["points"][ia], b["points"][ib])
+            count = joint_best_buddies(a, b, t, position_weight, normal_weight)[0]
+            if best is None or count > best[0]:
+                best = (count, t)
+        theta = best[1]
+        shift = int(round(-theta / step)) % n_yaw
+    yaw = float(np.degrees(theta))
+    return scores, shift, (yaw + 180.0) % 360.0 - 180.0
+
+
 def choose_shift(scores: np.ndarray) -> int:
     """The best shift; ties go to the smallest rotation (deterministic)."""
     n = len(scores)
@@ -155,8 +266,17 @@ def _features(path):
     return feats
 
 
-def run_align(features_a, features_b, out_path, params: dict, code_fingerprint: str = "") -> int:
-    from .artifact import StageClock, write_artifact
+def resolve_align_method(params: dict, backend: str) -> str:
+    """``auto`` -> ``surface`` for the embedded backend, ``views`` (the paper's view strings) for dinov2."""
+    method = params.get("method", "auto")
+    if method == "auto":
+        return "surface" if backend == "embedded" else "views"
+    return method
+
+
+def run_align(features_a, features_b, out_path, params: dict, code_fingerprint: str = "",
+              intake_a=None, intake_b=None) -> int:
+    from .artifact import StageClock, read_artifact, write_artifact
 
     clock = StageClock()
     fa, fb = _features(features_a), _features(features_b)
@@ -164,25 +284,49 @@ def run_align(features_a, features_b, out_path, params: dict, code_fingerprint: 
     if fa["backend"] != fb["backend"]:
         raise MatchingError(f"{features_a} and {features_b} come from different backends "
                             f"({fa['backend']} vs {fb['backend']}); recompute one of them")
-    if params["enabled"]:
+    if int(fb["n_yaw"]) != n:
+        raise MatchingError(f"{features_a} and {features_b} were rendered on different yaw grids "
+                            f"({n} vs {int(fb['n_yaw'])} yaws); render both with the same render_views.n_yaw")
+    method = resolve_align_method(params, fa["backend"]) if params["enabled"] else "none"
+    refined = None
+    inputs = {"features_a": features_a, "features_b": features_b}
+    if intake_a is not None and intake_b is not None:
+        inputs.update({"intake_a": intake_a, "intake_b": intake_b})
+    if method == "views":
         fg_a = fa["foreground"][fa["align_view"]]
         fg_b = fb["foreground"][fb["align_view"]]
         scores = alignment_scores(fa["align"].astype(np.float32), fg_a, fb["align"].astype(np.float32), fg_b)
         shift = choose_shift(scores)
-    else:
+    elif method == "surface":
+        if intake_a is None or intake_b is None:
+            raise MatchingError("align method 'surface' needs the intake artifacts of both shapes (--intake-a/--intake-b)")
+        samples = []
+        for feats, feats_path, intake in ((fa, features_a, intake_a), (fb, features_b, intake_b)):
+            mesh = read_artifact(intake, "intake", fields=["vertices", "faces"])
+            if len(feats["vertex_descriptor"]) != len(mesh["vertices"]):
+                raise MatchingError(f"{feats_path} has descriptors of {len(feats['vertex_descriptor'])} vertices but "
+                                    f"{intake} has {len(mesh['vertices'])}; recompute vit-features from this intake")
+            samples.append(surface_samples(mesh["vertices"], mesh["faces"], feats["vertex_descriptor"],
+                                           int(params["surface_samples"])))
+        scores, shift, refined = surface_alignment(samples[0], samples[1], n, float(params["surface_position_weight"]),
+                                                   float(params["surface_normal_weight"]),
+                                                   int(params["surface_refine_candidates"]))
+    elif method == "none":
         scores = np.zeros(n)
         shift = 0
+    else:
+        raise MatchingError(f"unknown align method '{method}' (auto, views or surface)")
     ordered = np.sort(scores)[::-1]
     margin = float(ordered[0] / ordered[1]) if n > 1 and ordered[1] > 0 else float("inf")
     yaw_b = (-shift % n) * 360.0 / n
-    write_artifact(
-        out_path, "align", {"scores": scores.astype(np.float64)}, params=params,
-        inputs={"features_a": features_a, "features_b": features_b},
-        attrs={"shift": int(shift), "n_yaw": n, "yaw_deg_of_b": float(yaw_b), "margin": margin,
-               "backend": fa["backend"]},
-        code_fingerprint=code_fingerprint, clock=clock,
-    )
-    log.info("shift %d of %d (B is A rotated by %.1f deg about +Y), score margin %.3f", shift, n, yaw_b, margin)
+    attrs = {"shift": int(shift), "n_yaw": n, "yaw_deg_of_b": float(yaw_b), "margin": margin,
+             "backend": fa["backend"], "method": method}
+    if refined is not None:
+        attrs["yaw_refined_deg"] = float(refined)
+    write_artifact(out_path, "align", {"scores": scores.astype(np.float64)}, params=params, inputs=inputs,
+                   attrs=attrs, code_fingerprint=code_fingerprint, clock=clock)
+    log.info("%s: shift %d of %d (B is A rotated by %.1f deg about +Y%s), score margin %.3f", method, shift, n, yaw_b,
+             f"; refined {refined:.1f} deg" if refined is not None else "", margin)
     return shift
 
 

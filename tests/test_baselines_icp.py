@@ -10,7 +10,7 @@ from nssm.artifact import read_artifact, write_artifact
 from nssm.baseline_icp import _mean_nn_distance, alignment_rotation, icp_maps
 from nssm.config import section_defaults
 from nssm.evaluation import GroundTruth, evaluate_maps
-from nssm.features import align_views, embedded_features
+from nssm.features import align_views, embedded_features, wave_kernel_signature
 from nssm.intake import intake_mesh
 from nssm.matching import run_align
 from nssm.meshio import read_mesh
@@ -38,7 +38,8 @@ def _features_artifact(path, V, F):
     wks = fparams["embedded_n_descriptors"]
     arrays = {"match": feats["match"].astype(np.float16), "align": feats["match"][rows][..., :wks].astype(np.float16),
               "align_view": rows, "foreground": feats["foreground"],
-              "saliency": feats["foreground"].astype(np.float32)}
+              "saliency": feats["foreground"].astype(np.float32),
+              "vertex_descriptor": wave_kernel_signature(V, F, fparams["embedded_n_eigenpairs"], wks).astype(np.float32)}
     write_artifact(path, "vit-features", arrays, params=fparams,
                    attrs={"backend": "embedded", "foreground_rule": "coverage", "patch_size": 14, "n_yaw": N_YAW,
                           "n_roll": 2})
@@ -52,10 +53,18 @@ def test_the_align_stages_yaw_rotates_a_onto_b(tmp_path):
     VB, FB = _creature(_rot_y(360.0 * k / N_YAW))
     fa = _features_artifact(tmp_path / "a.h5", VA, FA)
     fb = _features_artifact(tmp_path / "b.h5", VB, FB)
-    run_align(fa, fb, tmp_path / "align.h5", {"enabled": True})
+    run_align(fa, fb, tmp_path / "align.h5", {"enabled": True, "method": "views"})
     align = read_artifact(tmp_path / "align.h5", "align")
     yaw = align.attrs["yaw_deg_of_b"]
-    assert yaw == pytest.approx(360.0 * k / N_YAW)
+    assert yaw == pytest.approx(360.0 * k / N_YAW) and align.attrs["method"] == "views"
+    assert "yaw_refined_deg" not in align.attrs
+
+    # the surface method (the embedded default) agrees, and refines the yaw
+    ia, ib = intake_artifact(tmp_path / "ia.h5", VA, FA), intake_artifact(tmp_path / "ib.h5", VB, FB)
+    run_align(fa, fb, tmp_path / "align-surface.h5", {**section_defaults("align"), "enabled": True}, "", ia, ib)
+    surface = read_artifact(tmp_path / "align-surface.h5", "align")
+    assert surface.attrs["method"] == "surface" and surface.attrs["shift"] == align.attrs["shift"]
+    assert abs(surface.attrs["yaw_refined_deg"] - 360.0 * k / N_YAW) < 2.0
 
     def distance(R):
         # intake re-centres and re-scales the turned copy (its bounding box changed): undo only that

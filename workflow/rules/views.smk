@@ -48,6 +48,8 @@ rule align:
     input:
         features_a=shape_file("vit-features", "src"),
         features_b=shape_file("vit-features", "tgt"),
+        intake_a=shape_file("intake", "src"),
+        intake_b=shape_file("intake", "tgt"),
     output:
         artifact=PAIR_DIR + "/align.h5",
     params:
@@ -63,6 +65,7 @@ rule align:
         **resources_of("align"),
     shell:
         "{PYTHON} {params.script} --features-a {input.features_a} --features-b {input.features_b}"
+        " --intake-a {input.intake_a} --intake-b {input.intake_b}"
         " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
 
 

@@ -229,12 +229,45 @@ properties:
     type: object
     additionalProperties: false
     default: {}
-    description: Rotation of B about +Y by view-string matching (per pair).
+    description: Rotation of B about +Y on the render yaw grid (per pair).
     properties:
       enabled:
         type: boolean
         default: true
         description: If false, the pair is taken as co-aligned (shift 0) and no matching is done.
+      method:
+        type: string
+        enum: [auto, views, surface]
+        default: auto
+        description: >-
+          views: the paper's view strings (best buddies between the roll-0 views of A and B, summed per shift).
+          surface: best buddies of per-vertex [WKS, position, normal] on the two surfaces with A turned by each
+          grid yaw, the best candidates refined to a continuous yaw whose nearest grid step becomes the shift
+          (much better with the embedded backend, whose intrinsic view descriptors cannot tell front from back;
+          bench/results/faust_r_views_layouts.md). auto: surface for the embedded backend, views for dinov2.
+      surface_position_weight:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.5
+        description: Weight of the 3D position (intake coordinates, about the area centroid) against the unit WKS row in the surface method.
+      surface_normal_weight:
+        type: number
+        minimum: 0
+        default: 1.0
+        description: >-
+          Weight of the unit vertex normal in the surface method (0 drops it; it tells front from back on thin parts).
+          Swept on the 97 FAUST dev pairs (0.25 / 0.5 / 1.0 / 1.5 at position weight 0.5): 1.0 recovered the most
+          rigidly related pairs exactly (66 of 69).
+      surface_samples:
+        type: integer
+        minimum: 10
+        default: 1500
+        description: Vertices per shape (farthest-point samples) the surface method compares; cost grows with its square.
+      surface_refine_candidates:
+        type: integer
+        minimum: 0
+        default: 3
+        description: How many of the best grid shifts are refined to a continuous yaw (0 keeps the best grid shift).
 
   lift_matches:
     type: object
@@ -552,7 +585,7 @@ properties:
       use_alignment:
         type: boolean
         default: true
-        description: Rotate A by the align artifact's yaw before ICP (false starts from the intake poses).
+        description: Rotate A by the align artifact's yaw before ICP (its refined yaw where the surface method gave one; false starts from the intake poses).
       scale:
         type: boolean
         default: false

@@ -20,12 +20,13 @@ line) to ``--out``.
 """
 
 import argparse
-import shlex
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchlib import command_line, publish  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -150,7 +151,7 @@ def main() -> None:
     lines.append("# Alignment benchmark (embedded backend, WKS + camera-normal columns)")
     lines.append("")
     lines.append("```")
-    lines.append("python " + " ".join(shlex.quote(a) for a in sys.argv))
+    lines.append(command_line())
     lines.append("```")
     lines.append("")
     lines.append(f"Resolution {args.resolution} px, {n_yaw} yaws (step {step:g} deg), align descriptors = WKS + "
@@ -213,10 +214,7 @@ def main() -> None:
         lines.append("")
     lines.append(f"Wall time: (a) {t_a:.0f} s, (b) {t_b:.0f} s, total {time.perf_counter() - t_start:.0f} s "
                  f"(2 shared CPU cores).")
-    text = "\n".join(lines) + "\n"
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
+    publish(lines, args.out)
 
 
 if __name__ == "__main__":

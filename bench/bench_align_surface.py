@@ -14,13 +14,14 @@ Pairs of different shapes are in bench/bench_batch_summary.py (against the groun
 """
 
 import argparse
-import shlex
 import sys
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from benchlib import command_line, publish  # noqa: E402
 
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
@@ -29,8 +30,9 @@ from nssm.config import section_defaults, validate_config  # noqa: E402
 from nssm.features import wave_kernel_signature  # noqa: E402
 from nssm.intake import intake_mesh  # noqa: E402
 from nssm.match_quality import nearest_shift, yaw_error_deg  # noqa: E402
-from nssm.matching import surface_alignment, surface_samples, yaw_rotation  # noqa: E402
+from nssm.matching import surface_alignment, surface_samples, yaw_difference_deg  # noqa: E402
 from nssm.meshio import read_mesh  # noqa: E402
+from nssm.render import _rot_y  # noqa: E402
 
 DATA = REPO.parent / "shared" / "data" / "faust_r" / "vtx_5k"
 
@@ -60,7 +62,7 @@ def main():
         for offset in (0.0, args.offset):
             for k in range(n):
                 yaw = k * step + offset
-                turned = samples(V @ yaw_rotation(np.radians(yaw)).T, F)
+                turned = samples(V @ _rot_y(yaw).T, F)
                 t = time.perf_counter()
                 scores, shift, refined = surface_alignment(reference, turned, n, align["surface_position_weight"],
                                                            align["surface_normal_weight"],
@@ -69,10 +71,10 @@ def main():
                 expected = nearest_shift(yaw, n)
                 ordered = np.sort(scores)[::-1]
                 rows.append((name, offset, k, expected, shift, yaw_error_deg(shift, n, yaw),
-                             abs((refined - yaw + 180) % 360 - 180), ordered[0] / max(ordered[1], 1), seconds))
+                             yaw_difference_deg(refined, yaw), ordered[0] / max(ordered[1], 1), seconds))
                 print(rows[-1], flush=True)
 
-    out = ["# Surface alignment: known yaw", "", "```", "python " + " ".join(shlex.quote(a) for a in sys.argv), "```", "",
+    out = ["# Surface alignment: known yaw", "", "```", command_line(), "```", "",
            f"align parameters: {dict((k, v) for k, v in align.items())}; WKS {feats['embedded_n_descriptors']} energies "
            f"from {feats['embedded_n_eigenpairs']} eigenpairs; {n} yaw steps of {step:g} deg.", "",
            "| shape | yaw offset from the grid (deg) | cases | exact (nearest grid step) | median error of the refined yaw (deg) | "
@@ -89,9 +91,7 @@ def main():
     out += [f"- {r[0]} turned {r[2] * step + r[1]:g} deg: shift {r[4]} (expected {r[3]}), refined yaw off by {r[6]:.1f} deg"
             for r in misses]
     out += ["", f"{time.perf_counter() - t0:.0f} s in all.", ""]
-    text = "\n".join(out)
-    print(text)
-    args.out.write_text(text)
+    publish(out, args.out)
 
 
 if __name__ == "__main__":

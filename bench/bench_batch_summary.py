@@ -17,13 +17,14 @@ Prints a markdown report and writes it with the command line to ``--out``.
 
 import argparse
 import json
-import shlex
 import sys
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from benchlib import command_line, publish  # noqa: E402
 
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
@@ -32,6 +33,7 @@ from nssm.artifact import read_artifact  # noqa: E402
 from nssm.config import validate_config  # noqa: E402
 from nssm.datasets import read_pairs  # noqa: E402
 from nssm.evaluation import load_ground_truth  # noqa: E402
+from nssm.matching import yaw_difference_deg  # noqa: E402
 from nssm.match_quality import (  # noqa: E402
     ground_truth_yaw,
     ground_truth_yaw_spread,
@@ -80,7 +82,7 @@ def main():
             kind = ("exact" if shift == nearest_shift(yaw, n_yaw) else
                     "off-by-one" if error <= 1.5 * step else "wrong")
             refined = a.attrs.get("yaw_refined_deg")
-            refined_error = None if refined is None else abs((float(refined) - yaw + 180.0) % 360.0 - 180.0)
+            refined_error = None if refined is None else yaw_difference_deg(float(refined), yaw)
             align_rows.append((src, tgt, shift, kind, float(a.attrs["margin"]), yaw, spread, error, refined_error,
                                str(a.attrs.get("method", "views"))))
         else:
@@ -103,7 +105,7 @@ def main():
             missing["cut-slim"] += 1
 
     out = [f"# Batch summary: {args.dataset} ({len(pairs)} pairs in the list)", "", "```",
-           "python " + " ".join(shlex.quote(a) for a in sys.argv), "```", ""]
+           command_line(), "```", ""]
     out += [f"## Alignment ({len(align_rows)} pairs, {n_yaw} yaw steps; method "
             f"{', '.join(sorted({r[9] for r in align_rows}))})", "",
             "Truth: the ground truth's trimmed rigid yaw. Rigid pairs: every height slice's yaw within one step of it; "
@@ -151,10 +153,7 @@ def main():
     if quality:
         out += ["## Per pair", "", "| pair | shift | matches | mean error | <= 0.1 |", "|---|---|---|---|---|"]
         out += [f"| {s} -> {t} | {q['shift']} | {q['n']} | {q['mean']:.3f} | {q['le_0.1']:.2f} |" for s, t, q in quality]
-    text = "\n".join(out) + "\n"
-    print(text)
-    if args.out:
-        args.out.write_text(text)
+    publish(out, args.out)
 
 
 if __name__ == "__main__":

@@ -33,6 +33,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without installing
+
+from benchlib import publish  # noqa: E402
 from nssm.cones import select_cones  # noqa: E402
 from nssm.cut import cut_to_square  # noqa: E402
 from nssm.meshio import read_mesh  # noqa: E402
@@ -273,10 +275,7 @@ def run_shrec07_all(timeout, out_path, only=None):
         print(f"[{i + 1}/{len(paths)}] {path.stem}: {row['status']} {row.get('faces', '')} faces "
               f"{row['seconds']:.1f} s {flag}", flush=True)
     total = time.perf_counter() - t_start
-    text = shrec07_markdown(rows, total)
-    Path(out_path).parent.mkdir(parents=True, exist_ok=True)
-    Path(out_path).write_text(text)
-    print(text)
+    publish([shrec07_markdown(rows, total)], out_path)
     return rows
 
 

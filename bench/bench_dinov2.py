@@ -11,7 +11,6 @@ one warm-up call; wall and process CPU time per image. Record the machine's load
 
 import argparse
 import os
-import shlex
 import subprocess
 import sys
 import time
@@ -19,6 +18,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+
+from benchlib import command_line, publish  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -56,14 +57,12 @@ def main():
         print(f"{threads} threads: {wall:.2f} s wall, {cpu:.2f} s CPU per image", flush=True)
     load_after = os.getloadavg()
     out = [f"# dinov2 backend: onnxruntime cost per {args.resolution} px view", "", "```",
-           "python " + " ".join(shlex.quote(a) for a in sys.argv), "```", "",
+           command_line(), "```", "",
            f"Model {onnx.name} ({args.arch}); {os.cpu_count()} cores; 1-minute load average {load_before[0]:.2f} before, "
            f"{load_after[0]:.2f} after.", "",
            "| threads | wall per image (s) | CPU per image (s) |", "|---|---|---|"]
     out += [f"| {t} | {w:.2f} | {c:.2f} |" for t, w, c in rows]
-    text = "\n".join(out) + "\n"
-    print(text)
-    args.out.write_text(text)
+    publish(out, args.out)
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ Prints a markdown table and writes it (with the command line) to ``--out``.
 
 import argparse
 import json
-import shlex
 import sys
 import time
 from pathlib import Path
@@ -30,6 +29,8 @@ from nssm.stage_distill import run_distill_map  # noqa: E402
 from nssm.stage_overfit import run_overfit  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
+
+from benchlib import command_line, publish  # noqa: E402
 ROOTS = {"faust_r": REPO.parent / "shared" / "data" / "faust_r", "toy": REPO / "data" / "toy"}
 
 
@@ -85,7 +86,7 @@ def main():
         print(json.dumps(row, default=float), file=sys.stderr, flush=True)
 
     variants = ["pl", "neural"] + [f"neural-{v}" for v in args.also_smoothness]
-    lines = ["# distill_map.surface: pl vs neural", "", "```", "python " + " ".join(shlex.quote(a) for a in sys.argv),
+    lines = ["# distill_map.surface: pl vs neural", "", "```", command_line(),
              "```", "", f"overfit parameters: `{json.dumps(params['overfit'])}`; distill parameters: "
              f"`{json.dumps(params['distill_map'])}`; {args.threads} threads. `neural` uses the configured "
              "neural_smoothness, `neural-X` sets it to X. Fidelity in units of sqrt(area) (f_A / f_B).", "",
@@ -108,10 +109,7 @@ def main():
                           f"{np.mean([r[f'distill_{v}_s'] for r in rows]) + (ovf if v != 'pl' else 0):.0f} s"
                           for v in variants)
         lines += ["", f"Mean over {len(rows)} pairs (neural seconds include both overfits, {ovf:.0f} s): {means}."]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
+    publish(lines, args.out)
 
 
 if __name__ == "__main__":

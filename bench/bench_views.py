@@ -14,13 +14,14 @@ Writes the table (with the command line) to ``--out``.
 import argparse
 import logging
 import resource
-import shlex
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchlib import command_line, publish  # noqa: E402
 
 from nssm.config import section_defaults  # noqa: E402
 from nssm.features import run_vit_features  # noqa: E402
@@ -98,7 +99,7 @@ def main() -> None:
         shift, n_matches = int(align.attrs["shift"]), len(lift["src_face"])
 
     lines = ["# Views pipeline per-stage benchmark (embedded backend)", "", "```",
-             "python " + " ".join(shlex.quote(x) for x in sys.argv), "```", "",
+             command_line(), "```", "",
              f"Shapes {args.a}, {args.b} (FAUST 5k vertices); render_views {rp['n_yaw']} yaws x {rp['n_roll']} "
              f"rolls = {n_views} views at {rp['resolution']} px, shadows {rp['shadows']}; features: embedded "
              f"backend, patch {fp['patch_size']}. Stage functions on artifacts in a temp dir (times include "
@@ -114,10 +115,7 @@ def main() -> None:
         lines.append(f"| {what} | {stage} | {dt:.1f} | {rss:.0f} | {size_s} | {target} | {meets} |")
     lines += ["", f"Pair {args.a} -> {args.b}: shift {shift}, {n_matches} fuzzy matches "
               f"({n_matches / n_views:.0f} per view). Total wall time {time.perf_counter() - t_start:.0f} s."]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
+    publish(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -84,7 +84,7 @@ def ground_truth_yaw(VA: np.ndarray, VB: np.ndarray, gt_x: np.ndarray, gt_y: np.
     from .matching import trimmed_yaw_fit
 
     pa, pb = np.asarray(VA, float)[gt_x], np.asarray(VB, float)[gt_y]
-    return float(np.degrees(trimmed_yaw_fit(pa, pb, keep=keep, iterations=iterations)))
+    return trimmed_yaw_fit(pa, pb, keep=keep, iterations=iterations)
 
 
 def ground_truth_yaw_spread(VA: np.ndarray, VB: np.ndarray, gt_x: np.ndarray, gt_y: np.ndarray, yaw_deg: float,
@@ -92,7 +92,7 @@ def ground_truth_yaw_spread(VA: np.ndarray, VB: np.ndarray, gt_x: np.ndarray, gt
     """How far (degrees) the yaws of ``n_bands`` height slices of A (equal row counts, +Y) stray from
     ``yaw_deg``: a twisted pose has no single yaw (faust_r's pose 8 turns the feet about 100 degrees away
     from the head), and "the" yaw of such a pair is only defined up to this spread."""
-    from .matching import trimmed_yaw_fit
+    from .matching import trimmed_yaw_fit, yaw_difference_deg
 
     pa, pb = np.asarray(VA, float)[gt_x], np.asarray(VB, float)[gt_y]
     edges = np.quantile(pa[:, 1], np.linspace(0.0, 1.0, n_bands + 1))
@@ -101,14 +101,15 @@ def ground_truth_yaw_spread(VA: np.ndarray, VB: np.ndarray, gt_x: np.ndarray, gt
         band = (pa[:, 1] >= lo) & (pa[:, 1] <= hi)
         if band.sum() < 3:
             continue
-        t = np.degrees(trimmed_yaw_fit(pa[band], pb[band], keep=1.0, iterations=1))
-        worst = max(worst, abs((t - yaw_deg + 180.0) % 360.0 - 180.0))
+        worst = max(worst, yaw_difference_deg(trimmed_yaw_fit(pa[band], pb[band], keep=1.0, iterations=1), yaw_deg))
     return float(worst)
 
 
 def yaw_error_deg(shift: int, n_yaw: int, yaw_deg: float) -> float:
     """Angle between the rotation a shift stands for (B = A rotated by -shift steps) and ``yaw_deg``."""
-    return float(abs((-shift * 360.0 / n_yaw - yaw_deg + 180.0) % 360.0 - 180.0))
+    from .matching import yaw_difference_deg
+
+    return yaw_difference_deg(-shift * 360.0 / n_yaw, yaw_deg)
 
 
 def nearest_shift(yaw_deg: float, n_yaw: int) -> int:

@@ -66,10 +66,14 @@ def farthest_point_samples(points: np.ndarray, k: int) -> np.ndarray:
     return np.array(chosen, dtype=np.int64)
 
 
-def yaw_rotation(theta: float) -> np.ndarray:
-    """Rotation by ``theta`` radians about +Y (x' = cos x + sin z)."""
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+def wrap_deg(angle: float) -> float:
+    """An angle in degrees brought into [-180, 180)."""
+    return float((angle + 180.0) % 360.0 - 180.0)
+
+
+def yaw_difference_deg(a: float, b: float) -> float:
+    """Unsigned angle in degrees between two yaws, in [0, 180]."""
+    return abs(wrap_deg(a - b))
 
 
 def surface_samples(vertices: np.ndarray, faces: np.ndarray, descriptor: np.ndarray, n_samples: int) -> dict:
@@ -88,10 +92,12 @@ def surface_samples(vertices: np.ndarray, faces: np.ndarray, descriptor: np.ndar
     return {"points": V[idx] - centroid, "normals": normals[idx], "descriptor": np.asarray(descriptor, np.float64)[idx]}
 
 
-def joint_best_buddies(a: dict, b: dict, theta: float, position_weight: float, normal_weight: float):
-    """Mutual nearest neighbours of ``[descriptor, w_p * point, w_n * normal]`` with A turned by ``theta``
+def joint_best_buddies(a: dict, b: dict, yaw_deg: float, position_weight: float, normal_weight: float):
+    """Mutual nearest neighbours of ``[descriptor, w_p * point, w_n * normal]`` with A turned by ``yaw_deg``
     about +Y: ``(count, rows of A, rows of B)``."""
-    rot = yaw_rotation(theta)
+    from .render import _rot_y
+
+    rot = _rot_y(yaw_deg)
 
     def joint(s, r):
         return np.hstack([s["descriptor"], position_weight * s["points"] @ r.T,
@@ -105,17 +111,19 @@ def joint_best_buddies(a: dict, b: dict, theta: float, position_weight: float, n
 
 
 def trimmed_yaw_fit(pa: np.ndarray, pb: np.ndarray, keep: float = 0.5, iterations: int = 5) -> float:
-    """Yaw (radians) of the rotation about +Y taking points ``pa`` onto ``pb`` (row-paired), refitted on the
+    """Yaw (degrees) of the rotation about +Y taking points ``pa`` onto ``pb`` (row-paired), refitted on the
     ``keep`` share with the smallest residuals so that mismatched limbs do not pull it."""
+    from .render import _rot_y
+
     weight = np.ones(len(pa))
     theta = 0.0
     for _ in range(iterations):
         ca = (weight[:, None] * pa).sum(0) / weight.sum()
         cb = (weight[:, None] * pb).sum(0) / weight.sum()
         a, b = pa - ca, pb - cb
-        theta = float(np.arctan2((weight * (a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2])).sum(),
-                                 (weight * (a[:, 0] * b[:, 0] + a[:, 2] * b[:, 2])).sum()))
-        residual = np.linalg.norm(a @ yaw_rotation(theta).T - b, axis=1)
+        theta = float(np.degrees(np.arctan2((weight * (a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2])).sum(),
+                                            (weight * (a[:, 0] * b[:, 0] + a[:, 2] * b[:, 2])).sum())))
+        residual = np.linalg.norm(a @ _rot_y(theta).T - b, axis=1)
         weight = (residual <= np.quantile(residual, keep)).astype(float)
     return theta
 
@@ -132,18 +140,18 @@ def surface_alignment(a: dict, b: dict, n_yaw: int, position_weight: float, norm
     Why not views: intrinsic descriptors cannot tell a view from its mirror and the 2D views lose depth;
     in 3D the position and normal terms break the symmetries while the WKS term keeps torso on torso
     and hand on hand. On the 97 FAUST dev pairs this recovers the grid yaw nearest the ground truth's
-    on 64 of the 69 rigidly related pairs, against 53 for the view strings
+    on 66 of the 69 rigidly related pairs, against 53 for the view strings
     (bench/results/faust_r_views_layouts.md, bench/results/align_surface.md).
 
     Returns ``(scores (n_yaw,), shift, refined yaw of B relative to A in degrees)``.
     """
     if n_yaw < 1:
         raise MatchingError(f"n_yaw must be positive, got {n_yaw}")
-    step = 2.0 * np.pi / n_yaw
+    step = 360.0 / n_yaw
     scores = np.array([joint_best_buddies(a, b, -s * step, position_weight, normal_weight)[0]
                        for s in range(n_yaw)], dtype=np.float64)
     shift = choose_shift(scores)
-    theta = -shift * step
+    yaw = -shift * step
     if refine_candidates > 0:
         best = None
         for candidate in np.argsort(-scores, kind="stable")[:refine_candidates]:
@@ -156,10 +164,9 @@ def surface_alignment(a: dict, b: dict, n_yaw: int, position_weight: float, norm
             count = joint_best_buddies(a, b, t, position_weight, normal_weight)[0]
             if best is None or count > best[0]:
                 best = (count, t)
-        theta = best[1]
-        shift = int(round(-theta / step)) % n_yaw
-    yaw = float(np.degrees(theta))
-    return scores, shift, (yaw + 180.0) % 360.0 - 180.0
+        yaw = best[1]
+        shift = int(round(-yaw / step)) % n_yaw
+    return scores, shift, wrap_deg(yaw)
 
 
 def choose_shift(scores: np.ndarray) -> int:

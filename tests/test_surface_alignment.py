@@ -13,9 +13,10 @@ from nssm.matching import (
     surface_alignment,
     surface_samples,
     trimmed_yaw_fit,
-    yaw_rotation,
+    yaw_difference_deg,
 )
 from nssm.meshio import read_mesh
+from nssm.render import _rot_y
 
 from conftest import REPO
 
@@ -25,7 +26,7 @@ FEATURES = section_defaults("vit_features")
 
 def _toy(rotation_deg=0.0):
     V, F = read_mesh(REPO / "data" / "toy" / "creature_A.off")
-    r = intake_mesh(V @ yaw_rotation(np.radians(rotation_deg)).T, F, "toy", section_defaults("intake"))
+    r = intake_mesh(V @ _rot_y(rotation_deg).T, F, "toy", section_defaults("intake"))
     return r.vertices, r.faces
 
 
@@ -47,7 +48,7 @@ def test_surface_alignment_recovers_a_known_yaw(toy_a, rotation_deg):
                                                ALIGN["surface_position_weight"], ALIGN["surface_normal_weight"],
                                                ALIGN["surface_refine_candidates"])
     assert shift == nearest_shift(rotation_deg, n_yaw)
-    assert abs((refined - rotation_deg + 180) % 360 - 180) < 3.0
+    assert yaw_difference_deg(refined, rotation_deg) < 3.0
     assert scores.shape == (n_yaw,) and scores.argmax() == nearest_shift(rotation_deg, n_yaw)
 
 
@@ -69,9 +70,9 @@ def test_farthest_point_samples_are_deterministic_and_spread():
 def test_trimmed_yaw_fit_ignores_a_minority_of_outliers():
     rng = np.random.default_rng(2)
     pa = rng.normal(size=(400, 3))
-    pb = pa @ yaw_rotation(np.radians(37.0)).T + np.array([0.3, -0.1, 2.0])
+    pb = pa @ _rot_y(37.0).T + np.array([0.3, -0.1, 2.0])
     pb[:120] = rng.normal(size=(120, 3)) * 3  # a limb in another pose
-    assert np.degrees(trimmed_yaw_fit(pa, pb, keep=0.5)) == pytest.approx(37.0, abs=1e-6)
+    assert trimmed_yaw_fit(pa, pb, keep=0.5) == pytest.approx(37.0, abs=1e-6)
 
 
 def test_ground_truth_yaw_and_shift_conventions_agree_with_the_align_stage():
@@ -81,8 +82,8 @@ def test_ground_truth_yaw_and_shift_conventions_agree_with_the_align_stage():
     n_yaw = 20
     for shift in (0, 3, 17):
         yaw_of_b = (-shift % n_yaw) * 360.0 / n_yaw  # what run_align writes as yaw_deg_of_b
-        VB = VA @ yaw_rotation(np.radians(yaw_of_b)).T
-        assert ((ground_truth_yaw(VA, VB, ids, ids) - yaw_of_b + 180) % 360 - 180) == pytest.approx(0.0, abs=1e-6)
+        VB = VA @ _rot_y(yaw_of_b).T
+        assert yaw_difference_deg(ground_truth_yaw(VA, VB, ids, ids), yaw_of_b) == pytest.approx(0.0, abs=1e-6)
         assert nearest_shift(yaw_of_b, n_yaw) == shift
         assert yaw_error_deg(shift, n_yaw, yaw_of_b) == pytest.approx(0.0, abs=1e-9)
         assert yaw_error_deg((shift + 1) % n_yaw, n_yaw, yaw_of_b) == pytest.approx(18.0)

@@ -1,5 +1,5 @@
 """The shipped toy pair (data/toy) is a clean genus-0 pair with a valid, accurate dense ground truth,
-regenerates byte for byte, and is asymmetric enough that a left/right flipped map is clearly wrong."""
+regenerates (to 1e-9), and is asymmetric enough that a left/right flipped map is clearly wrong."""
 
 from pathlib import Path
 
@@ -129,10 +129,38 @@ def test_pose_is_smooth_injective_and_not_isometric(pair):
     assert surface_area(*pair["B"]) / surface_area(VA, FA) > 1.1, "area changes: not an isometry"
 
 
-def test_regeneration_is_byte_identical(tmp_path):
+def _parse_off(path):
+    lines = path.read_text().splitlines()
+    nv, nf, _ = map(int, lines[1].split())
+    V = np.array([[float(x) for x in line.split()] for line in lines[2:2 + nv]])
+    F = np.array([[int(x) for x in line.split()] for line in lines[2 + nv:2 + nv + nf]])
+    return lines[:2], V, F
+
+
+def _parse_gt(path):
+    lines = path.read_text().splitlines()
+    rows = [line.split() for line in lines[1:]]
+    return lines[0], np.array([int(r[0]) for r in rows]), np.array([[float(x) for x in r[1:]] for r in rows])
+
+
+def test_regeneration_matches_the_stored_files(tmp_path):
+    """The generator still makes the shipped pair: same header lines, counts, faces and ground-truth face
+    ids exactly; coordinates and barycentrics to 1e-9 (the last bits of floating-point output differ
+    between machines and BLAS builds, so a byte comparison is not portable)."""
     toy.write_toy_pair(toy.make_toy_pair(), tmp_path)
-    for name in FILES:
-        assert (tmp_path / name).read_bytes() == (TOY / name).read_bytes(), f"{name} differs on regeneration"
+    assert (tmp_path / "pairs.txt").read_bytes() == (TOY / "pairs.txt").read_bytes()
+    for name in FILES[:2]:
+        head, V, F = _parse_off(tmp_path / name)
+        head0, V0, F0 = _parse_off(TOY / name)
+        assert head == head0, f"{name}: header differs"
+        np.testing.assert_array_equal(F, F0, err_msg=f"{name}: faces differ on regeneration")
+        np.testing.assert_allclose(V, V0, rtol=0, atol=1e-9, err_msg=f"{name}: vertices differ on regeneration")
+    for name in FILES[2:4]:
+        head, face, bary = _parse_gt(tmp_path / name)
+        head0, face0, bary0 = _parse_gt(TOY / name)
+        assert head == head0
+        np.testing.assert_array_equal(face, face0, err_msg=f"{name}: ground-truth faces differ on regeneration")
+        np.testing.assert_allclose(bary, bary0, rtol=0, atol=1e-9, err_msg=f"{name}: barycentrics differ")
 
 
 def test_written_correspondence_reads_back(tmp_path):

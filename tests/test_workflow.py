@@ -30,6 +30,19 @@ def snakemake(*args, cwd=REPO, check=True):
     return proc
 
 
+def repo_workflow(workdir):
+    """Arguments that run the repository's own workflow and config with ``workdir`` as the working
+    directory: results and Snakemake's metadata go there, never to the repository's ``results/``
+    (which may hold a `make demo` run)."""
+    return ["-s", str(REPO / "Snakefile"), "--configfile", str(REPO / "config.yaml"), "--directory", str(workdir)]
+
+
+@pytest.fixture
+def repo(tmp_path):
+    """The repository's workflow in an empty working directory: ``planned_jobs(*repo, ...)``."""
+    return repo_workflow(tmp_path)
+
+
 def planned_jobs(*args, cwd=REPO) -> dict:
     """rule -> count from a dry run's job table (empty when there is nothing to do)."""
     out = snakemake("-n", *args, cwd=cwd)
@@ -40,39 +53,39 @@ def planned_jobs(*args, cwd=REPO) -> dict:
     return {m.group(1): int(m.group(2)) for m in re.finditer(r"^(\w+)\s+(\d+)$", table, re.M) if m.group(1) != "total"}
 
 
-def test_dry_run_lists_every_job_of_the_toy_pair():
-    jobs = planned_jobs("all")
+def test_dry_run_lists_every_job_of_the_toy_pair(repo):
+    jobs = planned_jobs(*repo, "all")
     assert {k: jobs[k] for k in PER_SHAPE} == {k: 2 for k in PER_SHAPE}
     assert {k: jobs[k] for k in PER_PAIR} == {k: 1 for k in PER_PAIR}
     assert jobs["cut_slim"] == 2 and jobs["evaluate"] == 3  # ours, ZoomOut's and ICP's
     assert "baseline_bim" not in jobs  # the toy dataset ships no BIM results
 
 
-def test_dry_run_of_the_faust_dev_pairs_has_per_shape_jobs_once_per_shape(shared_data):
-    jobs = planned_jobs("--config", "run=faust_r")
+def test_dry_run_of_the_faust_dev_pairs_has_per_shape_jobs_once_per_shape(shared_data, repo):
+    jobs = planned_jobs(*repo, "--config", "run=faust_r")
     assert {k: jobs[k] for k in PER_SHAPE} == {k: 50 for k in PER_SHAPE}
     assert {k: jobs[k] for k in PER_PAIR} == {k: 97 for k in PER_PAIR}
     assert jobs["cut_slim"] == 194 and jobs["evaluate"] == 3 * 97 and "baseline_bim" not in jobs
 
 
-def test_bim_is_in_the_dag_only_where_the_dataset_ships_its_maps(shared_data):
-    jobs = planned_jobs("report", "--config", "run=tosca_noniso")
+def test_bim_is_in_the_dag_only_where_the_dataset_ships_its_maps(shared_data, repo):
+    jobs = planned_jobs(*repo, "report", "--config", "run=tosca_noniso")
     assert jobs["baseline_bim"] == 95 and jobs["evaluate"] == 4 * 95 and jobs["report"] == 1
-    jobs = planned_jobs("baselines", "--config", "run=shrec07")  # SHREC'07 ships errors only: read by the report
+    jobs = planned_jobs(*repo, "baselines", "--config", "run=shrec07")  # SHREC'07 ships errors only: read by the report
     assert "baseline_bim" not in jobs and jobs["evaluate"] == 2 * 17
 
 
-def test_neural_surface_brings_the_overfit_stages_into_the_dag():
-    jobs = planned_jobs("all")  # the default: surface neural, neural_smoothness h
+def test_neural_surface_brings_the_overfit_stages_into_the_dag(repo):
+    jobs = planned_jobs(*repo, "all")  # the default: surface neural, neural_smoothness h
     assert jobs["overfit_fB"] == 1 and "overfit_fA" not in jobs  # neural_smoothness h needs f_B only
-    jobs = planned_jobs("all", "--config", "distill_map={surface: neural, neural_smoothness: surface_map}")
+    jobs = planned_jobs(*repo, "all", "--config", "distill_map={surface: neural, neural_smoothness: surface_map}")
     assert jobs["overfit_fA"] == 1 and jobs["overfit_fB"] == 1
-    jobs = planned_jobs("all", "--config", "distill_map={surface: pl}")
+    jobs = planned_jobs(*repo, "all", "--config", "distill_map={surface: pl}")
     assert "overfit_fA" not in jobs and "overfit_fB" not in jobs
 
 
-def test_bad_config_stops_the_workflow_by_key_name():
-    out = snakemake("-n", "--config", "cut_slim={slim_iters: 3}", check=False)
+def test_bad_config_stops_the_workflow_by_key_name(repo):
+    out = snakemake(*repo, "-n", "--config", "cut_slim={slim_iters: 3}", check=False)
     assert out.returncode != 0
     text = out.stdout + out.stderr
     assert "config key 'cut_slim'" in text and "'slim_iters' was unexpected" in text
@@ -164,8 +177,7 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
     """
     # a short distillation keeps the suite fast; `make demo` runs the default schedule
     out = snakemake(
-        "-s", str(REPO / "Snakefile"), "--configfile", str(REPO / "config.yaml"), "--directory", str(tmp_path),
-        "demo", "--keep-going", "--config", "distill_map={iterations: 200, outlier_every: 100}", check=False,
+        *repo_workflow(tmp_path), "demo", "--keep-going", "--config", "distill_map={iterations: 200, outlier_every: 100}", check=False,
     )
     toy = tmp_path / "results" / "toy"
     chain = [(f"shapes/{shape}", stage) for stage in SHAPE_STAGES for shape in ("creature_A", "creature_B")]
@@ -207,8 +219,7 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
 
 def test_baselines_run_and_are_evaluated_on_the_toy_pair(tmp_path):
     """ZoomOut through the DAG, scored by the real evaluate stage against the toy's dense ground truth."""
-    snakemake("-s", str(REPO / "Snakefile"), "--configfile", str(REPO / "config.yaml"), "--directory", str(tmp_path),
-              "baselines", "--config", "baselines=[zoomout]")  # ICP needs the renders: tests/test_baselines_icp.py
+    snakemake(*repo_workflow(tmp_path), "baselines", "--config", "baselines=[zoomout]")  # ICP needs the renders: tests/test_baselines_icp.py
     art = read_artifact(tmp_path / "results/toy/pairs/creature_A/creature_B/evaluate-zoomout.h5", "evaluate")
     # measured: Acc 0.018, Bij 0.006, Inv 0.019 (ZoomOut is strong on this smooth, mildly stretched pair)
     assert art.attrs["method"] == "zoomout" and art.attrs["n_gt_rows"] == 2506

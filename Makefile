@@ -1,5 +1,6 @@
 # Two commands work on a fresh machine:
-#   make demo   - set up the environment, then run the workflow on the bundled toy pair
+#   make demo   - set up the environment, then run the workflow on the bundled toy pair (ours, its
+#                 figures, results/bench/demo.html) and print a summary of the scores and files
 #   make test   - set up the environment, then run the test suite
 # `make setup` is idempotent: it only installs what is missing.
 

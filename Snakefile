@@ -1,9 +1,10 @@
 # nssm: semantic surface maps between genus-zero meshes, as a stage-cached Snakemake DAG.
 # Rules live in workflow/rules/, one file per phase; every stage is a script in stages/.
 # Targets: all (ours and the baselines on the pairs of the datasets named by `run`), demo (the
-# bundled toy pair), bench (all, then the results table), baselines (only the baselines' evaluations),
-# matches (fuzzy matches only), layouts (cones and cut+SLIM layouts only), intake_all,
-# report (all, then one static HTML page per run: results/bench/<run>.html).
+# bundled toy pair: ours, its figures, a static page results/bench/demo.html and a console summary),
+# bench (all, then the results table), baselines (only the baselines' evaluations), matches (fuzzy
+# matches only), layouts (cones and cut+SLIM layouts only), intake_all, report (all, then one static
+# HTML page per run: results/bench/<run>.html).
 
 configfile: "config.yaml"
 
@@ -22,6 +23,7 @@ include: "workflow/rules/report.smk"
 localrules:
     bench,
     report,
+    demo,
 
 
 rule all:
@@ -31,9 +33,43 @@ rule all:
     default_target: True
 
 
+DEMO_STEM = RES + "/bench/demo"
+
+
+def dataset_figures(dataset):
+    """The figure files of every pair of ``dataset``."""
+    return [path for src, tgt in MANIFEST[dataset][0]
+            for path in expand(rules.pair_figures.output, dataset=dataset, src=src, tgt=tgt)]
+
+
+def print_summary(datasets, report=None):
+    """The console summary: per pair and method (every evaluate-*.h5 present) Acc / Bij / Inv, the map,
+    the figures and the report page. ``datasets``: names."""
+    from nssm.summary import summary_text
+
+    print(summary_text(RES, {name: MANIFEST[name][0] for name in datasets}, report), end="", flush=True)
+
+
+def demo_config():
+    """The config the demo page is made with: the toy dataset, and only the baselines evaluated on it
+    (the demo computes ours; baselines appear once `snakemake baselines` has run them)."""
+    cfg = dict(config)
+    cfg["run"] = "toy"
+    pairs = MANIFEST["toy"][0]
+    cfg["baselines"] = [m for m in config["baselines"]
+                        if all(Path(f"{RES}/toy/pairs/{src}/{tgt}/evaluate-{m}.h5").exists() for src, tgt in pairs)]
+    return cfg
+
+
 rule demo:
+    # No output files on purpose: it always runs (a few seconds), so every `make demo` ends on the summary
+    # and a page of the current results.
     input:
         pair_outputs("toy", "evaluate-nssm"),
+        dataset_figures("toy"),
+    run:
+        write_batch_report(DEMO_STEM + ".html", DEMO_STEM + ".config.yaml", demo_config())
+        print_summary(["toy"], DEMO_STEM + ".html")
 
 
 rule baselines:
@@ -83,3 +119,10 @@ rule figures:
 rule intake_all:
     input:
         all_shape_outputs("intake"),
+
+
+# The batches end on the same summary (a run with nothing to do prints nothing: `python scripts/summary.py`).
+onsuccess:
+    _targets = set(workflow.dag_settings.targets or ()) or {"all"}
+    if workflow.is_main_process and _targets & {"all", "bench", "report"}:
+        print_summary(run_datasets(config), REPORT_STEM + ".html" if "report" in _targets else None)

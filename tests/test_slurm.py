@@ -87,7 +87,7 @@ def test_toy_pair_runs_as_slurm_jobs(tmp_path):
     expected = {"intake": 2, "render_views": 2, "vit_features": 2, "align": 1, "lift_matches": 1, "cone_selection": 1,
                 "cut_slim": 2}
     if TARGET == "demo":
-        expected.update(overfit_fB=1, distill_map=1, evaluate=1)
+        expected.update(overfit_fB=1, distill_map=1, evaluate=1, pair_figures=1)  # demo: the figures too
     assert sorted(rule_of.values()) == sorted(r for r, n in expected.items() for _ in range(n))
     for job, log in submitted.items():
         assert Path(log).is_file(), f"no SLURM log {log} for job {job}"

@@ -99,9 +99,17 @@ FAKE_STAGE = textwrap.dedent(
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     {extra_import}
     args = sys.argv[1:]
-    Path(args[args.index("--out") + 1]).write_text(json.dumps(args))
+    if "--out-dir" in args:  # figures: the files pair_figures declares
+        out = Path(args[args.index("--out-dir") + 1])
+        out.mkdir(parents=True, exist_ok=True)
+        for name in {figures!r}:
+            (out / name).write_text(json.dumps(args))
+    else:
+        Path(args[args.index("--out") + 1]).write_text(json.dumps(args))
     """
 )
+FIGURE_FILES = ("cones_cut_A.png", "cones_cut_B.png", "uv_A.png", "uv_B.png", "transfer.png", "transfer_A.ply",
+                "transfer_B.ply")
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +117,7 @@ def fake_workflow(tmp_path_factory):
     """A copy of the workflow whose stages after intake are test doubles, on two small spheres."""
     root = tmp_path_factory.mktemp("wf")
     copy_workflow(root, lambda name: FAKE_STAGE.format(
-        extra_import="import nssm.cut_helper_for_test" if name == "cut-slim.py" else ""))
+        extra_import="import nssm.cut_helper_for_test" if name == "cut-slim.py" else "", figures=FIGURE_FILES))
     (root / "nssm" / "cut_helper_for_test.py").write_text("VALUE = 1\n")
     meshes = root / "meshes"
     meshes.mkdir()
@@ -124,15 +132,20 @@ def fake_workflow(tmp_path_factory):
     return root
 
 
+# `demo` itself has no output files: it always runs, writing the page and printing the summary
+NOTHING = {"demo": 1}
+DOWNSTREAM_OF_CUT = {"cut_slim", "overfit_fB", "distill_map", "evaluate", "pair_figures", "demo"}
+
+
 def test_nothing_reruns_without_a_change(fake_workflow):
-    assert planned_jobs("demo", cwd=fake_workflow) == {}
+    assert planned_jobs("demo", cwd=fake_workflow) == NOTHING
     art = read_artifact(fake_workflow / "results/toy/shapes/s1/intake.h5", "intake")
     assert len(art["faces"]) == 80
 
 
 def test_cut_slim_parameter_reruns_only_cut_slim_and_downstream(fake_workflow):
     jobs = planned_jobs("demo", "--config", "cut_slim={slim_max_iterations: 7}", cwd=fake_workflow)
-    assert set(jobs) == {"cut_slim", "overfit_fB", "distill_map", "evaluate", "demo"}
+    assert set(jobs) == DOWNSTREAM_OF_CUT
     assert jobs["cut_slim"] == 2 and jobs["evaluate"] == 1
 
 
@@ -147,7 +160,7 @@ def test_library_change_reruns_the_stages_that_import_it(fake_workflow):
     helper.write_text(original + "VALUE = 2\n")
     try:
         jobs = planned_jobs("demo", cwd=fake_workflow)
-        assert set(jobs) == {"cut_slim", "overfit_fB", "distill_map", "evaluate", "demo"}
+        assert set(jobs) == DOWNSTREAM_OF_CUT
     finally:
         helper.write_text(original)
     meshio = fake_workflow / "nssm" / "meshio.py"
@@ -158,7 +171,7 @@ def test_library_change_reruns_the_stages_that_import_it(fake_workflow):
         assert jobs["intake"] == 2 and PER_PAIR - BASELINES <= set(jobs)
     finally:
         meshio.write_text(original)
-    assert planned_jobs("demo", cwd=fake_workflow) == {}
+    assert planned_jobs("demo", cwd=fake_workflow) == NOTHING
 
 
 def implemented(stage: str) -> bool:
@@ -215,6 +228,14 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
         # measured: Acc 0.046 and no flipped triangle in the square (Inv 0.0004 by the 3D test)
         assert evaluation.attrs["acc"] < 0.05 and evaluation.attrs["inv"] < 0.005
         assert read_artifact(pair / "distill-map.h5", "distill-map").attrs["n_flipped"] == 0
+        # the demo also makes the pair's figures and a page, and ends on the summary naming them
+        assert (pair / "figures" / "transfer.png").is_file() and (tmp_path / "results/bench/demo.html").is_file()
+        summary = out.stdout.split("=== nssm summary ===", 1)[1]
+        row = re.search(r"^ +nssm +([\d.]+) +([\d.]+) +([\d.]+) +(\S+)$", summary, re.M)
+        assert row and abs(float(row.group(1)) - evaluation.attrs["acc"]) < 1e-3, summary
+        assert row.group(4).endswith("creature_A/creature_B/distill-map.h5")
+        assert "figures/ transfer.png, transfer_A.ply, transfer_B.ply" in summary
+        assert "report: results/bench/demo.html" in summary
 
 
 def test_baselines_run_and_are_evaluated_on_the_toy_pair(tmp_path):

@@ -10,11 +10,12 @@ REPORT_STEM = RES + "/bench/" + config["run"].replace(",", "+")
 REPORT_SCRIPT = REPO / "scripts" / "report_html.py"
 
 
-def write_batch_report(html_path, config_path):
+def write_batch_report(html_path, config_path, cfg=None):
+    """The page of the datasets ``cfg`` (default: the run's config) names, beside that config."""
     import yaml
 
     Path(config_path).parent.mkdir(parents=True, exist_ok=True)
-    Path(config_path).write_text(yaml.safe_dump(dict(config), sort_keys=False))
+    Path(config_path).write_text(yaml.safe_dump(dict(config if cfg is None else cfg), sort_keys=False))
     subprocess.run(
         [PYTHON, str(REPORT_SCRIPT), "--results", RES, "--config", str(config_path), "--out", str(html_path)],
         check=True,

@@ -477,7 +477,9 @@ def distill(
     curves = {t: [] for t in (*TERMS, "total")}
     start = 0
     if checkpoint_path is not None and os.path.exists(checkpoint_path):
-        ck = torch.load(checkpoint_path, weights_only=False)
+        from .checkpoint import load_checkpoint  # weights only: a planted checkpoint runs no code
+
+        ck = load_checkpoint(checkpoint_path, DistillError)
         same = (
             ck["seed"] == seed
             and ck["params"] == dataclasses.asdict(params)
@@ -494,25 +496,25 @@ def distill(
         opt.load_state_dict(ck["optimizer"])
         gen.set_state(ck["torch_rng"])
         rng.bit_generator.state = ck["numpy_rng"]
-        remaining, match_weight, start = ck["remaining"].copy(), ck["match_weight"], ck["iteration"]
-        curves = {k: list(v) for k, v in ck["losses"].items()}
+        remaining, match_weight, start = ck["remaining"].numpy().astype(bool), ck["match_weight"], ck["iteration"]
+        curves = {k: v.tolist() for k, v in ck["losses"].items()}
         log.info("resuming %s at iteration %d", checkpoint_path, start)
 
-    def state(it):
+    def state(it):  # tensors and plain values only (read with weights_only)
         return {
             "model": model.state_dict(),
             "model_config": dataclasses.asdict(model_config),
             "optimizer": opt.state_dict(),
             "torch_rng": gen.get_state(),
             "numpy_rng": rng.bit_generator.state,
-            "remaining": remaining,
-            "match_weight": match_weight,
-            "iteration": it,
-            "seed": seed,
+            "remaining": torch.from_numpy(remaining.copy()),
+            "match_weight": float(match_weight),
+            "iteration": int(it),
+            "seed": int(seed),
             "params": dataclasses.asdict(params),
-            "n_matches": len(p2d),
+            "n_matches": int(len(p2d)),
             "surface": surface_kind,
-            "losses": {k: np.asarray(v) for k, v in curves.items()},
+            "losses": {k: torch.tensor(v, dtype=torch.float64) for k, v in curves.items()},
         }
 
     end = params.n_iterations if stop_at is None else min(stop_at, params.n_iterations)

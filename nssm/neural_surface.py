@@ -32,6 +32,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from .checkpoint import load_checkpoint
 from .errors import NssmError
 
 log = logging.getLogger(__name__)
@@ -239,23 +240,25 @@ def overfit(
     checks, check_its = [], []
     start, stopped = 0, False
     if checkpoint_path is not None and os.path.exists(checkpoint_path):
-        ck = torch.load(checkpoint_path, weights_only=False)
-        if (ck["seed"], ck["params"], ck["config"], ck["n_faces"]) != (
-            seed, dataclasses.asdict(params), dataclasses.asdict(config), len(samples.faces)
+        ck = load_checkpoint(checkpoint_path, NeuralSurfaceError)  # weights only: a planted file runs no code
+        if (ck.get("stage"), ck.get("seed"), ck.get("params"), ck.get("config"), ck.get("n_faces")) != (
+            "overfit", seed, dataclasses.asdict(params), dataclasses.asdict(config), len(samples.faces)
         ):
             raise NeuralSurfaceError(f"{checkpoint_path}: checkpoint from a different run; delete it to start afresh")
         model.load_state_dict(ck["model"])
         opt.load_state_dict(ck["optimizer"])
         rng.bit_generator.state = ck["numpy_rng"]
         gen.set_state(ck["torch_rng"])
-        curves = {k: list(v) for k, v in ck["losses"].items()}
+        curves = {k: v.tolist() for k, v in ck["losses"].items()}
         checks, check_its, start, stopped = list(ck["checks"]), list(ck["check_its"]), ck["iteration"], ck["stopped"]
         log.info("resuming %s at iteration %d", checkpoint_path, start)
 
-    def state(it):
-        return {"model": model.state_dict(), "optimizer": opt.state_dict(), "numpy_rng": rng.bit_generator.state,
-                "torch_rng": gen.get_state(), "losses": {k: np.asarray(v) for k, v in curves.items()},
-                "checks": checks, "check_its": check_its, "iteration": it, "stopped": stopped, "seed": seed,
+    def state(it):  # tensors and plain values only (read with weights_only)
+        return {"stage": "overfit", "model": model.state_dict(), "optimizer": opt.state_dict(),
+                "numpy_rng": rng.bit_generator.state, "torch_rng": gen.get_state(),
+                "losses": {k: torch.tensor(v, dtype=torch.float64) for k, v in curves.items()},
+                "checks": [float(c) for c in checks], "check_its": [int(i) for i in check_its], "iteration": int(it),
+                "stopped": bool(stopped), "seed": int(seed),
                 "params": dataclasses.asdict(params), "config": dataclasses.asdict(config),
                 "n_faces": len(samples.faces)}
 

@@ -239,6 +239,18 @@ def test_checkpoint_resume_is_deterministic(sphere, tmp_path):
         distill(side, side, m, params, seed=8, checkpoint_path=ck, progress=False)
 
 
+def test_a_planted_checkpoint_is_refused_without_running(sphere, tmp_path):
+    from test_checkpoint import plant
+
+    _, _, _, side = sphere
+    f, b = random_matches(side, 100, seed=5)
+    marker = tmp_path / "marker"
+    with pytest.raises(DistillError, match=r"h\.pt: refused as a checkpoint"):
+        distill(side, side, Matches(f, b, f, b), SMALL, seed=7, checkpoint_path=plant(tmp_path / "h.pt", marker),
+                progress=False)
+    assert not marker.exists()
+
+
 def test_nan_is_reported_with_iteration_and_term(sphere):
     _, _, _, side = sphere
     f, b = random_matches(side, 200, seed=2)

@@ -92,7 +92,7 @@ def _checkpoint_iteration(path) -> int:
     import torch
 
     try:
-        return int(torch.load(path, weights_only=False)["iteration"])
+        return int(torch.load(path, weights_only=True)["iteration"])
     except Exception:  # replaced at this instant
         return 0
 

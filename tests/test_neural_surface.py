@@ -96,6 +96,16 @@ def test_overfit_resumes_to_the_same_weights(sphere_side, tmp_path):
         overfit(samples, SMALL, params, seed=4, checkpoint_path=ck, progress=False)
 
 
+def test_overfit_refuses_a_planted_checkpoint_without_running_it(sphere_side, tmp_path):
+    from test_checkpoint import plant
+
+    samples = SurfaceSamples(sphere_side.uv, sphere_side.faces, sphere_side.xyz)
+    marker = tmp_path / "marker"
+    with pytest.raises(NeuralSurfaceError, match=r"f\.ckpt: refused as a checkpoint"):
+        overfit(samples, SMALL, FAST, seed=3, checkpoint_path=plant(tmp_path / "f.ckpt", marker), progress=False)
+    assert not marker.exists()
+
+
 def test_weights_round_trip_and_size_check(fitted):
     _, result = fitted
     flat = torch.nn.utils.parameters_to_vector(result.model.parameters()).detach().numpy()

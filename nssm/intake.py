@@ -18,6 +18,16 @@ from .errors import InputMeshError
 
 log = logging.getLogger(__name__)
 
+# Above this many faces intake warns with an estimate of what the run will cost; below the other it
+# warns that the shape is too coarse for the renders and features (the tests' small spheres are fine).
+LARGE_MESH_FACES = 200_000
+SMALL_MESH_FACES = 100
+# Measured on 10k-face FAUST shapes (docs/resources.md, 2 cores): the seconds of the stages whose cost
+# grows with the mesh (intake, render-views, vit-features, lift-matches, cut-slim x2, evaluate) and
+# the largest stage peak (lift-matches / vit-features); the estimate scales both linearly.
+_SECONDS_PER_10K_FACES = 78.0
+_PEAK_MB_PER_10K_FACES = 470.0
+
 _UP_AXES = {
     "+Y": np.eye(3),
     "-Y": np.diag([1.0, -1.0, -1.0]),
@@ -41,6 +51,7 @@ class IntakeResult:
     repairs: list[dict] = field(default_factory=list)
     report_input: dict = field(default_factory=dict)
     report: dict = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def C(self) -> float:
@@ -58,6 +69,9 @@ class _Work:
         self.face_origin = np.arange(len(F), dtype=np.int64)
         self.vertex_from_input = np.arange(len(V), dtype=np.int64)  # input vertex -> current vertex
         self.repairs: list[dict] = []
+        # edges (input vertex ids, sorted) of the degenerate faces dropped: the holes they leave are intake's
+        self.dropped_degenerate_edges: set[tuple[int, int]] = set()
+        self.n_dropped_degenerate = 0
 
     def record(self, repair: str, count: int, detail: str) -> None:
         self.repairs.append({"repair": repair, "count": int(count), "detail": detail})
@@ -109,18 +123,21 @@ def intake_mesh(V, F, path, params: dict) -> IntakeResult:
     diag = float(np.linalg.norm(work.V.max(0) - work.V.min(0)))
     if diag == 0.0:
         raise InputMeshError(path, "all vertices coincide", "the mesh is degenerate")
+    warnings = _size_warnings(path, len(F))
+    # one tolerance for "degenerate" everywhere: the faces dropped, the faces hole filling adds, the final check
+    area_tolerance = params["degenerate_area_tolerance"] * diag**2
     _merge_duplicate_vertices(work, params["merge_tolerance"] * diag)
-    _drop_degenerate_faces(work, params["degenerate_area_tolerance"] * diag**2)
+    _drop_degenerate_faces(work, area_tolerance)
     _drop_duplicate_faces(work)
     _remove_unreferenced(work, "vertices left unused by dropped faces")
     _components(work, path, params["keep_largest_component"])
     _check_manifold(work, path)
     # Orientation first: hole filling orients new faces from their neighbours.
     _consistent_orientation(work, path, params["fix_orientation"])
-    _close_holes(work, path, params["close_holes_max_edges"])
+    _close_holes(work, path, params["close_holes_max_edges"], area_tolerance)
     _outward(work, path, params["fix_orientation"])
 
-    report = topology.mesh_report(work.V, work.F)
+    report = topology.mesh_report(work.V, work.F, area_tolerance)
     if report["genus"] != 0:
         raise InputMeshError(
             path,
@@ -128,7 +145,12 @@ def intake_mesh(V, F, path, params: dict) -> IntakeResult:
             "use a genus-0 mesh (close handles, e.g. by remeshing a filled version)",
         )
     if report["n_degenerate_faces"]:
-        raise InputMeshError(path, "degenerate faces remain after repair", "remesh the input")
+        raise InputMeshError(
+            path,
+            f"{report['n_degenerate_faces']} degenerate faces (area <= intake.degenerate_area_tolerance x "
+            "diagonal^2) remain after repair",
+            "remesh the input",
+        )
 
     # Normalise: rotate the given up axis onto +Y, centre the bounding box, longest side 1.
     R = _UP_AXES[params["up_axis"]]
@@ -153,7 +175,28 @@ def intake_mesh(V, F, path, params: dict) -> IntakeResult:
         repairs=work.repairs,
         report_input=report_input,
         report=report,
+        warnings=warnings,
     )
+
+
+def _size_warnings(path, n_faces: int) -> list[str]:
+    """Warnings (also logged) for a mesh far larger or smaller than nssm is made for."""
+    warnings = []
+    if n_faces > LARGE_MESH_FACES:
+        k = n_faces / 10_000
+        warnings.append(
+            f"{path}: {n_faces} faces is a large mesh: expect roughly {k * _SECONDS_PER_10K_FACES / 60:.0f} min of "
+            f"stage time per shape and pair on 2 cores and up to {k * _PEAK_MB_PER_10K_FACES / 1024:.1f} GB of memory "
+            "in a stage (extrapolated linearly from 10k-face shapes); decimating to ~20k-50k faces first is usually "
+            "enough (pymeshlab: meshing_decimation_quadric_edge_collapse(targetfacenum=...))")
+    elif n_faces < SMALL_MESH_FACES:
+        warnings.append(
+            f"{path}: only {n_faces} faces: the renders and features resolve little of so coarse a shape, and "
+            "the map can be no finer than its triangles; remesh it finer if you can "
+            "(pymeshlab: meshing_isotropic_explicit_remeshing, meshing_surface_subdivision_loop)")
+    for text in warnings:
+        log.warning("%s", text)
+    return warnings
 
 
 def _remove_unreferenced(work: _Work, why: str) -> None:
@@ -213,6 +256,12 @@ def _merge_duplicate_vertices(work: _Work, tolerance: float) -> None:
 def _drop_degenerate_faces(work: _Work, area_tolerance: float) -> None:
     bad = topology.degenerate_faces(work.V, work.F, area_tolerance)
     if bad.any():
+        key = np.sort(work.F, axis=1)
+        flat = work.F[bad & (key[:, 0] != key[:, 1]) & (key[:, 1] != key[:, 2])]  # three vertices, ~zero area
+        for a, b in np.concatenate([flat[:, [0, 1]], flat[:, [1, 2]], flat[:, [2, 0]]]):
+            oa, ob = int(work.vertex_origin[a]), int(work.vertex_origin[b])
+            work.dropped_degenerate_edges.add((min(oa, ob), max(oa, ob)))
+        work.n_dropped_degenerate += int(bad.sum())
         work.keep_faces(~bad)
         work.record("drop_degenerate_faces", bad.sum(), f"dropped {int(bad.sum())} degenerate faces")
 
@@ -279,34 +328,53 @@ def _components(work: _Work, path, keep_largest: bool) -> None:
 def _check_manifold(work: _Work, path) -> None:
     edges, counts = topology.undirected_edges(work.F)
     n_bad = int((counts > 2).sum())
+    # vertex ids in messages are the input file's (repairs before this check may have renumbered)
     if n_bad:
-        e = edges[counts > 2][0]
+        a, b = work.vertex_origin[edges[counts > 2][0]]
         raise InputMeshError(
             path,
-            f"the mesh is not edge-manifold: {n_bad} edges are shared by more than two faces (first: {e[0]}-{e[1]})",
+            f"the mesh is not edge-manifold: {n_bad} edges are shared by more than two faces "
+            f"(first: between input vertices {a} and {b})",
             "repair it first (MeshLab/pymeshlab: meshing_repair_non_manifold_edges), then check the result",
         )
     bad_vertices = topology.non_manifold_vertices(len(work.V), work.F)
     if len(bad_vertices):
         raise InputMeshError(
             path,
-            f"the mesh has {len(bad_vertices)} non-manifold vertices (first: {bad_vertices[0]}), where surface sheets touch",
+            f"the mesh has {len(bad_vertices)} non-manifold vertices (first: input vertex "
+            f"{work.vertex_origin[bad_vertices[0]]}), where surface sheets touch",
             "repair it first (MeshLab/pymeshlab: meshing_repair_non_manifold_vertices)",
         )
 
 
-def _close_holes(work: _Work, path, max_edges: int) -> None:
+_SLIVER_HINT = ("filling such a hole re-creates the degenerate face: remesh the input around it (MeshLab/pymeshlab: "
+                "meshing_remove_t_vertices, or meshing_merge_close_vertices for needles), or lower "
+                "intake.degenerate_area_tolerance if the faces are thin but valid")
+
+
+def _close_holes(work: _Work, path, max_edges: int, area_tolerance: float) -> None:
     loops = topology.boundary_loops(work.F)
     if not loops:
         return
     sizes = sorted((len(loop) for loop in loops), reverse=True)
+    # holes whose every edge was an edge of a degenerate face intake dropped: intake made them
+    made = [loop for loop in loops if all(
+        tuple(sorted((int(work.vertex_origin[a]), int(work.vertex_origin[b])))) in work.dropped_degenerate_edges
+        for a, b in zip(loop, np.roll(loop, -1)))]
+    made_note = (f" ({len(made)} of them left by the {work.n_dropped_degenerate} degenerate (near-zero-area) faces "
+                 "intake dropped)" if made else "")
+    other = sorted((len(loop) for loop in loops if not any(loop is m for m in made)), reverse=True)
     if max_edges <= 0 or sizes[0] > max_edges:
-        what = f"the mesh is open: {len(loops)} holes with {sizes} boundary edges"
-        hint = (
-            f"set intake.close_holes_max_edges >= {sizes[0]} to fill them (recorded as a repair), or close them yourself"
-            if max_edges <= 0
-            else f"the largest exceeds intake.close_holes_max_edges = {max_edges}; raise it or close the holes yourself"
-        )
+        what = f"the mesh is open: {len(loops)} holes with {sizes} boundary edges{made_note}"
+        if not other:
+            hint = _SLIVER_HINT
+        elif max_edges <= 0:
+            hint = (f"set intake.close_holes_max_edges >= {other[0]} to fill them (recorded as a repair), or close "
+                    "them yourself")
+        else:
+            hint = f"the largest exceeds intake.close_holes_max_edges = {max_edges}; raise it or close the holes yourself"
+        if made and other:
+            hint += f"; for the holes of dropped degenerate faces: {_SLIVER_HINT}"
         raise InputMeshError(path, what, hint)
     import pymeshlab
 
@@ -322,6 +390,14 @@ def _close_holes(work: _Work, path, max_edges: int) -> None:
     if len(V2) != len(work.V) or not np.array_equal(F2[:n_faces], work.F) or not np.allclose(V2, work.V):
         raise InputMeshError(path, "hole filling changed existing vertices or faces", "close the holes yourself")
     added = len(F2) - n_faces
+    bad = topology.degenerate_faces(V2, F2[n_faces:], area_tolerance)
+    if bad.any():
+        raise InputMeshError(
+            path,
+            f"hole filling would add {int(bad.sum())} degenerate faces (area <= intake.degenerate_area_tolerance x "
+            "diagonal^2)" + (f", filling {len(made)} holes left by the degenerate faces intake dropped" if made else ""),
+            _SLIVER_HINT if made else "close the holes yourself (e.g. MeshLab), or remesh the input",
+        )
     work.F = F2
     work.face_origin = np.concatenate([work.face_origin, np.full(added, -1, dtype=np.int64)])
     remaining = topology.boundary_loops(work.F)
@@ -366,10 +442,18 @@ def run_intake(mesh_path, out_path, params: dict, code_fingerprint: str = "") ->
     """Read ``mesh_path``, run :func:`intake_mesh`, write the ``intake`` artifact to ``out_path``."""
     import json
 
+    import os
+    from pathlib import Path
+
     from .artifact import StageClock, file_sha256, write_artifact
     from .meshio import read_mesh
 
     clock = StageClock()
+    out, mesh = Path(out_path), Path(mesh_path)
+    if out.resolve() == mesh.resolve() or (out.exists() and mesh.exists() and os.path.samefile(out, mesh)):
+        raise InputMeshError(mesh_path, "the output path is the input mesh itself: writing the artifact would "
+                             "overwrite it", "give --out another path (the workflow writes "
+                             "results/<dataset>/shapes/<shape>/intake.h5)")
     V, F = read_mesh(mesh_path)
     result = intake_mesh(V, F, mesh_path, params)
     write_artifact(

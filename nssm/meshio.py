@@ -1,9 +1,11 @@
-"""Reading and writing triangle meshes: OFF, OBJ, PLY and SHREC'19 MATLAB v5 ``.mat``.
+"""Reading and writing triangle meshes: OFF, OBJ, PLY (ASCII and binary), STL and SHREC'19 MATLAB v5 ``.mat``.
 
 Every reader returns ``(V, F)`` with ``V`` ``(n,3) float64`` and ``F`` ``(m,3) int64`` 0-based,
 in the file's own vertex and face order (no merging, no renumbering), so that ground-truth
-vertex ids of the datasets stay valid. Anything a reader cannot represent faithfully
-(polygons, out-of-range indices, unparsable numbers) raises :class:`InputMeshError`.
+vertex ids of the datasets stay valid. STL has no shared vertices: its vertices are the
+triangles' corners, three per face in file order, and intake merges the coincident ones (a
+recorded repair). Anything a reader cannot represent faithfully (polygons, out-of-range indices,
+unparsable numbers) raises :class:`InputMeshError`; file content is never echoed raw into a message.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import numpy as np
 
 from .errors import InputMeshError
 
-SUPPORTED_SUFFIXES = (".off", ".obj", ".ply", ".mat")
+SUPPORTED_SUFFIXES = (".off", ".obj", ".ply", ".stl", ".mat")
 
 
 def read_mesh(path) -> tuple[np.ndarray, np.ndarray]:
@@ -26,7 +28,7 @@ def read_mesh(path) -> tuple[np.ndarray, np.ndarray]:
     if path.stat().st_size == 0:
         raise InputMeshError(path, "file is empty", "re-export or re-download the mesh")
     suffix = path.suffix.lower()
-    readers = {".off": _read_off, ".obj": _read_obj, ".ply": _read_ply, ".mat": _read_shrec19_mat}
+    readers = {".off": _read_off, ".obj": _read_obj, ".ply": _read_ply, ".stl": _read_stl, ".mat": _read_shrec19_mat}
     if suffix not in readers:
         raise InputMeshError(
             path, f"unsupported mesh format '{suffix}'", f"convert it to one of {', '.join(SUPPORTED_SUFFIXES)}"
@@ -45,6 +47,24 @@ def read_mesh(path) -> tuple[np.ndarray, np.ndarray]:
             "the file is corrupt or uses another index base",
         )
     return V, F
+
+
+def shown(text, limit: int = 40) -> str:
+    """``text`` (file content or a parser's message) as it may appear in an error line: quoted and cut to
+    ``limit`` characters when it is printable text, else a note that it is binary data."""
+    text = str(text)
+    if "\ufffd" in text or not all(ch.isprintable() or ch in "\t" for ch in text):
+        return "binary data, not text"
+    return repr(text[:limit] + ("..." if len(text) > limit else ""))
+
+
+def _parser_message(exc: Exception) -> str:
+    """A parser's exception as text safe for an error line (no raw bytes, at most 200 characters)."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    text = text.encode("ascii", "backslashreplace").decode("ascii")  # bytes a parser quotes become \x.. escapes
+    if "\\x" in text:
+        return f"{type(exc).__name__} on binary content"
+    return text[:200] + ("..." if len(text) > 200 else "")
 
 
 def _polygon_error(path, sizes):
@@ -73,9 +93,9 @@ def _read_off(path: Path):
         if extra:  # "OFF nv nf ne" on one line
             rest = [" ".join(extra)] + rest
     elif header.upper().endswith("OFF"):
-        raise InputMeshError(path, f"OFF variant '{header}' (colours/normals/4D) is not supported", "save as plain OFF")
+        raise InputMeshError(path, f"OFF variant {shown(header)} (colours/normals/4D) is not supported", "save as plain OFF")
     else:
-        raise InputMeshError(path, f"not an OFF file: first line is '{header[:40]}'", "check the file extension")
+        raise InputMeshError(path, f"not an OFF file: the first line is {shown(header)}", "check the file extension")
     try:
         counts = rest[0].split()
         nv, nf = int(counts[0]), int(counts[1])
@@ -133,39 +153,162 @@ def _read_obj(path: Path):
 def _read_ply(path: Path):
     import trimesh
 
+    # trimesh triangulates quads and polygons silently (and fails on a binary PLY mixing face sizes):
+    # count each face's vertices first, so that a PLY with polygons is refused like an OFF or OBJ with
+    # polygons, ASCII and binary alike
+    sizes = _ply_face_sizes(path)
+    if sizes is not None and (sizes != 3).any():
+        raise _polygon_error(path, sizes)
     try:
         # process=False keeps the file's vertex order; trimesh would otherwise merge vertices.
         mesh = trimesh.load(path, process=False, force="mesh")
     except Exception as exc:  # trimesh raises many unrelated types on bad input
-        raise InputMeshError(path, f"PLY could not be parsed ({exc})", "re-export the mesh as PLY or OFF") from None
+        raise InputMeshError(path, f"PLY could not be parsed ({_parser_message(exc)})", "re-export the mesh as PLY or OFF") from None
     faces = np.asarray(mesh.faces)
     if faces.ndim != 2 or faces.shape[1] != 3:
         raise InputMeshError(path, "PLY faces are not triangles", "triangulate the mesh first")
-    if _ply_has_polygons(path):
-        raise InputMeshError(path, "PLY contains faces that are not triangles", "triangulate the mesh first")
     return np.asarray(mesh.vertices), faces
 
 
-def _ply_has_polygons(path: Path) -> bool:
-    """trimesh triangulates polygons silently; read the face list counts of ASCII PLY ourselves."""
-    with open(path, "rb") as fh:
-        head = fh.read(4096)
-    if b"format ascii" not in head:
-        return False  # binary PLY: trimesh's triangulation is the best we have without another parser
-    lines = Path(path).read_text(errors="replace").splitlines()
+_PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+              "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+              "float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+_FACE_LISTS = ("vertex_indices", "vertex_index")
+
+
+def _ply_header(data: bytes):
+    """``(format, elements, data offset)`` of a PLY; elements are ``(name, count, properties)`` with a
+    property ``(name, dtype)`` or ``(name, (count dtype, item dtype))``. None when the header is not valid."""
+    end = data.find(b"end_header")
+    if not data.startswith(b"ply") or end < 0:
+        return None
+    offset = data.find(b"\n", end) + 1
+    fmt, elements = None, []
     try:
-        end = lines.index("end_header")
-    except ValueError:
-        return False
-    nv = nf = 0
-    for line in lines[:end]:
-        parts = line.split()
-        if parts[:2] == ["element", "vertex"]:
-            nv = int(parts[2])
-        elif parts[:2] == ["element", "face"]:
-            nf = int(parts[2])
-    face_lines = lines[end + 1 + nv : end + 1 + nv + nf]
-    return any(line.split()[0] != "3" for line in face_lines if line.strip())
+        for line in data[:end].decode("ascii").splitlines():
+            parts = line.split()
+            if parts[:1] == ["format"]:
+                fmt = parts[1]
+            elif parts[:1] == ["element"]:
+                elements.append((parts[1], int(parts[2]), []))
+            elif parts[:2] == ["property", "list"]:
+                elements[-1][2].append((parts[4], (_PLY_TYPES[parts[2]], _PLY_TYPES[parts[3]])))
+            elif parts[:1] == ["property"]:
+                elements[-1][2].append((parts[2], _PLY_TYPES[parts[1]]))
+    except (UnicodeDecodeError, KeyError, IndexError, ValueError):
+        return None
+    return (fmt, elements, offset) if fmt and offset > 0 else None
+
+
+def _ply_face_sizes(path: Path) -> np.ndarray | None:
+    """The vertex count of every face of a PLY, ASCII or binary; None where the file's layout is not
+    understood here (trimesh, which parsed it, then decides alone)."""
+    data = Path(path).read_bytes()
+    header = _ply_header(data)
+    if header is None:
+        return None
+    fmt, elements, offset = header
+    if not any(name == "face" for name, _, _ in elements):
+        return None
+    if fmt == "ascii":
+        return _ply_ascii_face_sizes(data[offset:], elements)
+    order = {"binary_little_endian": "<", "binary_big_endian": ">"}.get(fmt)
+    if order is None:
+        return None
+    pos = offset
+    for name, count, props in elements:
+        lists = [i for i, (_, t) in enumerate(props) if isinstance(t, tuple)]
+        if name == "face":
+            index = next((i for i in lists if props[i][0] in _FACE_LISTS), None)
+            return None if index is None else _ply_binary_list_counts(data, pos, count, props, index, order)
+        if not lists:  # fixed-size rows: skip them at once
+            pos += count * sum(np.dtype(t).itemsize for _, t in props)
+            continue
+        pos = _ply_binary_skip(data, pos, count, props, order)
+        if pos is None:
+            return None
+    return None
+
+
+def _ply_binary_list_counts(data, pos, count, props, index, order):
+    """The counts of list property ``index`` of ``count`` binary rows starting at ``pos``."""
+    sizes = [np.dtype(t).itemsize if not isinstance(t, tuple) else None for _, t in props]
+    if sum(isinstance(t, tuple) for _, t in props) == 1:
+        # one list: if every face were a triangle the rows would have one size; read all counts at that stride
+        count_type, item_type = props[index][1]
+        row = sum(s for s in sizes if s) + np.dtype(count_type).itemsize + 3 * np.dtype(item_type).itemsize
+        before = sum(s for s in sizes[:index] if s)
+        if pos + count * row <= len(data):
+            counts = np.ndarray((count,), dtype=np.dtype(count_type).newbyteorder(order), buffer=data,
+                                offset=pos + before, strides=(row,))
+            if (counts == 3).all():
+                return counts.astype(np.int64)
+    # some face is not a triangle (or the rows vary otherwise): walk the rows
+    out = np.empty(count, dtype=np.int64)
+    for k in range(count):
+        for i, (_, t) in enumerate(props):
+            if not isinstance(t, tuple):
+                pos += np.dtype(t).itemsize
+                continue
+            ct, it = np.dtype(t[0]).newbyteorder(order), np.dtype(t[1])
+            if pos + ct.itemsize > len(data):
+                return None  # truncated: trimesh's problem, not a polygon
+            n = int(np.frombuffer(data, dtype=ct, count=1, offset=pos)[0])
+            pos += ct.itemsize + n * it.itemsize
+            if i == index:
+                out[k] = n
+    return out
+
+
+def _ply_binary_skip(data, pos, count, props, order):
+    """The offset after ``count`` binary rows with list properties, or None if the file ends first."""
+    for _ in range(count):
+        for _, t in props:
+            if not isinstance(t, tuple):
+                pos += np.dtype(t).itemsize
+                continue
+            ct = np.dtype(t[0]).newbyteorder(order)
+            if pos + ct.itemsize > len(data):
+                return None
+            pos += ct.itemsize + int(np.frombuffer(data, dtype=ct, count=1, offset=pos)[0]) * np.dtype(t[1]).itemsize
+    return pos
+
+
+def _ply_ascii_face_sizes(body: bytes, elements) -> np.ndarray | None:
+    """The face vertex counts of an ASCII PLY body: one line per element row, in header order."""
+    lines = [line for line in body.decode("ascii", errors="replace").splitlines() if line.strip()]
+    start = 0
+    for name, count, props in elements:
+        if name != "face":
+            start += count
+            continue
+        sizes = []
+        for line in lines[start:start + count]:
+            tokens, pos = line.split(), 0
+            try:
+                for prop_name, t in props:
+                    if not isinstance(t, tuple):
+                        pos += 1
+                        continue
+                    n = int(float(tokens[pos]))
+                    if prop_name in _FACE_LISTS:
+                        sizes.append(n)
+                    pos += 1 + n
+            except (IndexError, ValueError):
+                return None
+        return np.asarray(sizes, dtype=np.int64)
+    return None
+
+
+def _read_stl(path: Path):
+    import trimesh
+
+    try:
+        # process=False: no merging; the vertices are the triangles' corners in file order
+        mesh = trimesh.load(path, process=False, force="mesh", file_type="stl")
+    except Exception as exc:  # trimesh raises many unrelated types on bad input
+        raise InputMeshError(path, f"STL could not be parsed ({_parser_message(exc)})", "re-export the mesh") from None
+    return np.asarray(mesh.vertices), np.asarray(mesh.faces)
 
 
 def _read_shrec19_mat(path: Path):
@@ -174,7 +317,8 @@ def _read_shrec19_mat(path: Path):
     try:
         data = scipy.io.loadmat(path)
     except Exception as exc:
-        raise InputMeshError(path, f"not a readable MATLAB v5 file ({exc})", "SHREC'19 .mat files are MATLAB v5") from None
+        raise InputMeshError(path, f"not a readable MATLAB v5 file ({_parser_message(exc)})",
+                             "SHREC'19 .mat files are MATLAB v5") from None
     if "Shape_df" not in data:
         keys = sorted(k for k in data if not k.startswith("__"))
         raise InputMeshError(path, f"no 'Shape_df' struct (variables: {keys})", "expected the SHREC'19 layout")

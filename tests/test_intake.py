@@ -98,15 +98,116 @@ def test_non_manifold_edge_is_refused():
         intake(V, F)
 
 
-def test_non_manifold_vertex_is_refused():
+def test_non_manifold_vertex_is_refused_in_input_numbering():
     # Two spheres touching at one shared vertex: edge-manifold, connected, but pinched there.
     V1, F1 = icosphere(1)
     V2 = 2 * V1[0] - V1  # point reflection through vertex 0: the copy lies outside, touching at V1[0]
     remap = np.concatenate([[0], len(V1) + np.arange(len(V1) - 1)])
     V = np.vstack([V1, V2[1:]])
     F = np.vstack([F1, remap[F1][:, [0, 2, 1]]])
-    with pytest.raises(InputMeshError, match="1 non-manifold vertices \\(first: 0\\)"):
+    with pytest.raises(InputMeshError, match="1 non-manifold vertices \\(first: input vertex 0\\)"):
         intake(V, F)
+    # two unused vertices first: intake removes them, so its own numbering is the file's minus 2
+    with pytest.raises(InputMeshError, match="1 non-manifold vertices \\(first: input vertex 2\\)"):
+        intake(np.vstack([[[9.0, 9, 9], [8.0, 8, 8]], V]), F + 2)
+
+
+def test_non_manifold_edge_is_named_in_input_numbering():
+    V, F = icosphere(1)
+    a, b = F[0][:2]
+    V = np.vstack([[9.0, 9, 9], V, [5.0, 5.0, 5.0]])  # an unused vertex first: removed, numbering shifts
+    F = np.vstack([F + 1, [a + 1, b + 1, len(V) - 1]])
+    with pytest.raises(InputMeshError, match=f"between input vertices {min(a, b) + 1} and {max(a, b) + 1}"):
+        intake(V, F)
+
+
+def sliver_sphere():
+    """An icosphere with one near-zero-area sliver: face (a, b, x) split at c, a hair off the middle of
+    edge a-b, and the sliver (a, b, c) closing the surface. Closed, consistently oriented, genus 0."""
+    V, F = icosphere(2)
+    a, b, x = F[0]
+    c = len(V)
+    V = np.vstack([V, 0.5 * (V[a] + V[b]) + 1e-15])
+    F = np.vstack([F[1:], [[a, c, x], [c, b, x], [a, b, c]]])
+    assert topology.mesh_report(V, F)["n_boundary_edges"] == 0
+    assert 0 < topology.face_areas(V, F)[-1] <= PARAMS["degenerate_area_tolerance"] * 4  # diagonal ~2
+    return V, F
+
+
+def test_a_dropped_sliver_is_named_as_the_cause_of_its_hole_and_not_refilled():
+    V, F = sliver_sphere()
+    with pytest.raises(InputMeshError) as info:
+        intake(V, F)
+    message = str(info.value)
+    assert "open: 1 holes with [3] boundary edges (1 of them left by the 1 degenerate" in message
+    assert "close_holes_max_edges" not in message  # following that hint would only re-add the sliver
+    assert "re-creates the degenerate face" in message and "meshing_remove_t_vertices" in message
+    # filling the hole anyway is refused by the same tolerance (before: the sliver came back, accepted)
+    with pytest.raises(InputMeshError, match="hole filling would add 1 degenerate faces.*left by the degenerate"):
+        intake(V, F, close_holes_max_edges=3)
+    # with a tolerance below the sliver's area it is a valid (thin) face: nothing dropped, nothing refused
+    r = intake(V, F, degenerate_area_tolerance=1e-20)
+    assert r.repairs == [] and len(r.faces) == len(F)
+
+
+def test_a_hole_of_the_input_beside_a_dropped_sliver_keeps_the_close_holes_hint():
+    V, F = sliver_sphere()
+    far = int(np.argmin(V[:, 0]))  # a vertex far from the sliver (face 0 of the icosphere is elsewhere)
+    ring = int((F == far).any(1).sum())  # removing its faces opens a hole of that many edges
+    F = F[~(F == far).any(1)]
+    with pytest.raises(InputMeshError) as info:
+        intake(V, F)
+    message = str(info.value)
+    assert f"2 holes with [{ring}, 3] boundary edges (1 of them left by the 1 degenerate" in message
+    assert f"close_holes_max_edges >= {ring}" in message and "for the holes of dropped degenerate faces" in message
+
+
+def test_output_equal_to_the_input_mesh_is_refused(tmp_path):
+    V, F = icosphere(1)
+    path = tmp_path / "m.off"
+    write_off(path, V, F)
+    before = path.read_bytes()
+    with pytest.raises(InputMeshError, match="the output path is the input mesh itself"):
+        run_intake(path, path, PARAMS)
+    (tmp_path / "link.off").symlink_to(path)
+    with pytest.raises(InputMeshError, match="the output path is the input mesh itself"):
+        run_intake(path, tmp_path / "link.off", PARAMS)
+    with pytest.raises(InputMeshError, match="the output path is the input mesh itself"):
+        run_intake(tmp_path / "sub" / ".." / "m.off", path, PARAMS)
+    assert path.read_bytes() == before
+
+
+def test_large_and_tiny_meshes_are_warned_about(caplog):
+    import logging
+
+    V, F = icosphere(1)
+    with caplog.at_level(logging.WARNING, logger="nssm.intake"):
+        r = intake(V, F)  # 80 faces
+    assert len(r.warnings) == 1 and "only 80 faces" in r.warnings[0] and "only 80 faces" in caplog.text
+    assert intake(*icosphere(2)).warnings == []  # 320 faces
+    from nssm.intake import _size_warnings
+
+    (text,) = _size_warnings("big.off", 300_000)
+    # 30x a 10k-face shape: ~39 min of stage time and up to ~13.8 GB in a stage, and what to do
+    assert "300000 faces" in text and " 39 min" in text and "13.8 GB" in text and "decimat" in text
+    assert _size_warnings("ok.off", 200_000) == []
+
+
+def test_stl_is_read_and_its_corners_merged_as_a_recorded_repair(tmp_path):
+    import trimesh
+
+    V, F = icosphere(2)
+    path = tmp_path / "s.stl"
+    path.write_bytes(trimesh.exchange.stl.export_stl(trimesh.Trimesh(V, F, process=False)))
+    run_intake(path, tmp_path / "intake.h5", PARAMS)
+    art = read_artifact(tmp_path / "intake.h5", "intake")
+    repairs = json.loads(art.attrs["repairs_json"])
+    assert [r["repair"] for r in repairs] == ["merge_vertices"] and repairs[0]["count"] == 3 * len(F) - len(V)
+    assert len(art["vertices"]) == len(V) and len(art["faces"]) == len(F)
+    # every corner of the file maps to its merged vertex; face i of the file is face i
+    assert len(art["vertex_from_input"]) == 3 * len(F) and (art["vertex_from_input"] >= 0).all()
+    assert np.array_equal(art["input_face_index"], np.arange(len(F)))
+    assert topology.mesh_report(art["vertices"], art["faces"])["genus"] == 0
 
 
 def test_holes_refused_by_default_and_closed_when_allowed():
@@ -181,3 +282,65 @@ def test_coincident_vertices_of_a_closed_manifold_are_left_alone(shared_data):
     assert len(np.unique(V, axis=0)) < len(V)  # the file really has coincident vertices
     r = intake_mesh(V, F, path, PARAMS)
     assert r.repairs == [] and len(r.vertices) == len(V)
+
+
+def _binary_ply(path, V, faces, order="<", face_flags=False):
+    """A binary PLY written by hand: float vertices, ``uchar int`` face lists (any sizes), optionally a
+    ``uchar flags`` property after each face's list."""
+    import struct
+
+    fmt = {"<": "binary_little_endian", ">": "binary_big_endian"}[order]
+    head = (f"ply\nformat {fmt} 1.0\nelement vertex {len(V)}\nproperty float x\nproperty float y\nproperty float z\n"
+            f"element face {len(faces)}\nproperty list uchar int vertex_indices\n"
+            + ("property uchar flags\n" if face_flags else "") + "end_header\n").encode()
+    body = b"".join(struct.pack(order + "3f", *v) for v in V)
+    body += b"".join(struct.pack(order + f"B{len(f)}i", len(f), *f) + (b"\x07" if face_flags else b"") for f in faces)
+    path.write_bytes(head + body)
+    return path
+
+
+@pytest.mark.parametrize("order", ["<", ">"])
+@pytest.mark.parametrize("face_flags", [False, True])
+def test_binary_ply_with_quads_is_refused_like_other_quad_inputs(tmp_path, order, face_flags):
+    from nssm.meshio import read_mesh
+
+    V, F = cube()
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    path = _binary_ply(tmp_path / "q.ply", V, quads, order, face_flags)
+    with pytest.raises(InputMeshError, match="6 faces are not triangles \\(faces with 4 vertices\\) -- triangulate"):
+        read_mesh(path)
+    mixed = [tuple(f) for f in F[:4]] + quads[2:]  # triangles first, then quads: the row walk finds them
+    with pytest.raises(InputMeshError, match="4 faces are not triangles \\(faces with 4 vertices\\)"):
+        read_mesh(_binary_ply(tmp_path / "m.ply", V, mixed, order, face_flags))
+    V2, F2 = read_mesh(_binary_ply(tmp_path / "t.ply", V, [tuple(f) for f in F], order, face_flags))
+    assert np.array_equal(F2, F) and np.allclose(V2, V)
+
+
+def test_ascii_ply_with_quads_is_refused_with_the_same_message(tmp_path):
+    from nssm.meshio import read_mesh
+
+    V, _ = cube()
+    lines = ["ply", "format ascii 1.0", "element vertex 8", "property float x", "property float y", "property float z",
+             "element face 2", "property list uchar int vertex_indices", "end_header"]
+    lines += [" ".join(map(str, v)) for v in V] + ["4 0 1 3 2", "3 4 6 7"]
+    (tmp_path / "q.ply").write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputMeshError, match="1 faces are not triangles \\(faces with 4 vertices\\)"):
+        read_mesh(tmp_path / "q.ply")
+
+
+def test_binary_content_is_never_echoed_in_an_error(tmp_path):
+    from nssm.meshio import read_mesh
+
+    noise = bytes(range(256)) * 8
+    for name in ("x.off", "x.ply", "x.stl", "x.obj", "x.mat"):
+        (tmp_path / name).write_bytes(noise)
+        with pytest.raises(InputMeshError) as info:
+            read_mesh(tmp_path / name)
+        message = str(info.value)
+        assert message.startswith(str(tmp_path / name)) and message.isprintable() and "\\x" not in message, message
+    (tmp_path / "y.off").write_bytes(b"\x00\x01OFF garbage\n")
+    with pytest.raises(InputMeshError, match="first line is binary data, not text"):
+        read_mesh(tmp_path / "y.off")
+    (tmp_path / "z.off").write_text("PLY\n")
+    with pytest.raises(InputMeshError, match="first line is 'PLY'"):  # text is still quoted
+        read_mesh(tmp_path / "z.off")

@@ -91,9 +91,9 @@ def test_broken_off_files_are_named(tmp_path, text, message):
 def test_missing_and_unsupported_files(tmp_path):
     with pytest.raises(InputMeshError, match="does not exist"):
         read_mesh(tmp_path / "nope.off")
-    (tmp_path / "x.stl").write_text("solid")
-    with pytest.raises(InputMeshError, match="unsupported mesh format"):
-        read_mesh(tmp_path / "x.stl")
+    (tmp_path / "x.xyz").write_text("0 0 0")
+    with pytest.raises(InputMeshError, match="unsupported mesh format '.xyz'.*\\.stl"):
+        read_mesh(tmp_path / "x.xyz")
 
 
 def test_quad_obj_is_refused(tmp_path):

@@ -4,7 +4,7 @@
 
 run: toy
 results: results
-baselines: [zoomout, icp, bim]   # bim only where the dataset ships its results (tosca_noniso, shrec07)
+baselines: [zoomout, zoomout_paper, icp, bim]   # zoomout: pyFM's README setting; zoomout_paper: the paper's; bim only where the dataset ships its results (tosca_noniso, shrec07)
 
 datasets:
   toy:
@@ -19,17 +19,24 @@ datasets:
     adapter: shrec07
     root: ../shared/data/shrec07
     pairs: ../shared/data/shrec07/pairs.txt
+    overrides:
+      # orientations vary within classes (../shared/data/README.md, "Orientation")
+      intake: {up_axis: auto}
   shrec19:
     adapter: shrec19
     root: ../shared/data/shrec19
     pairs: ../shared/data/shrec19/pairs.txt
     overrides:
       # SHREC'19 holds open scans (holes of 32-40 edges) and one shape with a stray component.
-      intake: {close_holes_max_edges: 64, keep_largest_component: true}
+      # Up axes are mixed (+Z for 9 of the 12 dev scans, +Y for 3), head up along the longest side.
+      intake: {close_holes_max_edges: 64, keep_largest_component: true, up_axis: auto}
   tosca_noniso:
     adapter: tosca_noniso
     root: ../shared/data/tosca_noniso
     pairs: ../shared/data/tosca_noniso/test_pairs.txt
+    overrides:
+      # TOSCA stands along +Z (a standing woman spans 0.25 x 0.26 x 1.0 in x, y, z)
+      intake: {up_axis: "+Z"}
 
 intake:
   merge_tolerance: 1.0e-10
@@ -122,6 +129,21 @@ distill_map:
   outlier_every: 400
   match_weight_growth: 1.0
   checkpoint_every: 100
+  seed: 0
+
+refine_map:
+  enabled: true
+  k_init: 20
+  k_final: 100
+  step: 4
+  max_inv_increase: 0.25
+  max_displacement: 0.1
+  iterations: 2000
+  lr: 1.0e-3
+  n_matches: 512
+  weight_smooth: 0.1
+  outlier_every: 0
+  outlier_fraction: 0.0
   seed: 0
 
 evaluate:

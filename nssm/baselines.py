@@ -1,7 +1,13 @@
 """Baselines a user could pick instead of nssm, producing maps in our dense-map format.
 
-ZoomOut (Melzi et al. 2019) through pyFM, set up as the paper compares against it: a 4x4
-functional map fitted on WKS descriptors (no landmarks), refined by ZoomOut to 50x50.
+ZoomOut (Melzi et al. 2019) through pyFM, in two configurations:
+
+* ``zoomout`` (preset ``readme``): pyFM's README quick start, the strongest setting a user would run:
+  100 WKS descriptors (every second one kept), 200 eigenpairs processed, a 30x30 functional map fitted
+  with descriptor preservation, Laplacian and descriptor commutativity and the orientation-preserving
+  term (``w_descr=1, w_lap=0.1, w_dcomm=1, w_orient=1``), then ZoomOut 30 -> 100 in steps of 5.
+* ``zoomout_paper`` (preset ``paper``): as the NSSM paper compares against it: a 4x4 map fitted on
+  WKS descriptors, no orientation term, refined by ZoomOut to 50x50 on 1000 sampled points.
 """
 
 from __future__ import annotations
@@ -15,30 +21,49 @@ from .metrics import vertex_map_to_dense
 
 log = logging.getLogger(__name__)
 
+# preset -> (preprocess kwargs, fit kwargs, zoomout_refine kwargs); the report shows these.
+ZOOMOUT_PRESETS = {
+    "readme": (
+        dict(n_descr=100, descr_type="WKS", k_process=200, subsample_step=2),
+        dict(K=30, w_descr=1.0, w_lap=0.1, w_dcomm=1.0, w_orient=1.0),
+        dict(nit=14, step=5),
+    ),
+    "paper": (
+        dict(n_descr=100, descr_type="WKS", k_process=60, k_descr=60, subsample_step=5),
+        dict(K=(4, 4), w_descr=1.0, w_lap=1e-2, w_dcomm=1e-1, w_orient=0),
+        dict(nit=46, step=1, subsample=1000),
+    ),
+}
+# method name in tables and the DAG -> preset
+ZOOMOUT_METHODS = {"zoomout": "readme", "zoomout_paper": "paper"}
 
-def zoomout_vertex_map(V_src, F_src, V_tgt, F_tgt, *, k_final: int = 50, subsample: int = 1000) -> np.ndarray:
+
+def zoomout_vertex_map(V_src, F_src, V_tgt, F_tgt, preset: str = "readme") -> np.ndarray:
     """ZoomOut vertex map src -> tgt: ``(n_src,) int64`` vertex ids on the target."""
     from pyFM.functional import FunctionalMapping
     from pyFM.mesh import TriMesh
 
+    if preset not in ZOOMOUT_PRESETS:
+        raise ValueError(f"unknown ZoomOut preset {preset!r}; use one of {sorted(ZOOMOUT_PRESETS)}")
+    pre, fit, zo = ZOOMOUT_PRESETS[preset]
     # pyFM's point-to-point map goes from mesh2 to mesh1, so the target is mesh1.
     fm = FunctionalMapping(TriMesh(np.asarray(V_tgt), np.asarray(F_tgt)), TriMesh(np.asarray(V_src), np.asarray(F_src)))
-    fm.preprocess(n_descr=100, descr_type="WKS", k_process=max(60, k_final + 10), k_descr=60, subsample_step=5, verbose=False)
-    fm.fit(K=(4, 4), w_descr=1.0, w_lap=1e-2, w_dcomm=1e-1, w_orient=0, verbose=False)
-    refined = fm.zoomout_refine(nit=k_final - 4, step=1, subsample=subsample, verbose=False)
+    fm.preprocess(**pre, verbose=False)
+    fm.fit(**fit, verbose=False)
+    refined = fm.zoomout_refine(**zo, verbose=False)
     return np.asarray(fm.get_p2p(FM=refined), dtype=np.int64)
 
 
-def zoomout_maps(VA, FA, VB, FB, **kwargs) -> dict:
+def zoomout_maps(VA, FA, VB, FB, preset: str = "readme") -> dict:
     """Both directions as dense maps; returns the four dense-map arrays plus timings."""
     t0 = time.perf_counter()
-    ab = zoomout_vertex_map(VA, FA, VB, FB, **kwargs)
+    ab = zoomout_vertex_map(VA, FA, VB, FB, preset)
     t1 = time.perf_counter()
-    ba = zoomout_vertex_map(VB, FB, VA, FA, **kwargs)
+    ba = zoomout_vertex_map(VB, FB, VA, FA, preset)
     t2 = time.perf_counter()
     face_ab, bary_ab = vertex_map_to_dense(ab, len(VB), FB)
     face_ba, bary_ba = vertex_map_to_dense(ba, len(VA), FA)
-    log.info("ZoomOut A->B %.1f s, B->A %.1f s", t1 - t0, t2 - t1)
+    log.info("ZoomOut (%s) A->B %.1f s, B->A %.1f s", preset, t1 - t0, t2 - t1)
     return {
         "map_ab_face": face_ab,
         "map_ab_bary": bary_ab,
@@ -49,16 +74,20 @@ def zoomout_maps(VA, FA, VB, FB, **kwargs) -> dict:
     }
 
 
-def run_zoomout(intake_a, intake_b, out_path, params: dict, code_fingerprint: str = "") -> None:
+def run_zoomout(intake_a, intake_b, out_path, params: dict, code_fingerprint: str = "", preset: str = "readme") -> None:
+    import json
+
     from .artifact import StageClock, read_artifact, write_artifact
 
     clock = StageClock()
     a = read_artifact(intake_a, "intake")
     b = read_artifact(intake_b, "intake")
-    result = zoomout_maps(a["vertices"], a["faces"], b["vertices"], b["faces"])
+    result = zoomout_maps(a["vertices"], a["faces"], b["vertices"], b["faces"], preset)
     arrays = {k: v for k, v in result.items() if k.startswith("map_")}
     write_artifact(
-        out_path, "baseline-zoomout", arrays, params=params, inputs={"intake_a": intake_a, "intake_b": intake_b},
-        attrs={"seconds_ab": result["seconds_ab"], "seconds_ba": result["seconds_ba"]},
+        out_path, "baseline-zoomout", arrays, params={**params, "preset": preset},
+        inputs={"intake_a": intake_a, "intake_b": intake_b},
+        attrs={"seconds_ab": result["seconds_ab"], "seconds_ba": result["seconds_ba"], "preset": preset,
+               "configuration_json": json.dumps(ZOOMOUT_PRESETS[preset])},
         code_fingerprint=code_fingerprint, clock=clock,
     )

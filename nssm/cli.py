@@ -91,5 +91,10 @@ def _limit_threads(threads: int) -> None:
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS",
                 "IGL_NUM_THREADS"):
         os.environ[var] = str(threads)
+    # OpenMP's default wait policy spins idle threads between parallel regions; when another process
+    # holds a core the spinning threads steal it from the working one, and torch's small kernels ran
+    # 10-70x slower (a 2-thread distill-map beside another busy job: 2.6 against 30 it/s with PASSIVE,
+    # bench/results/threads.md). A user's explicit setting wins.
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(threads)

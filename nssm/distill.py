@@ -443,6 +443,7 @@ def distill(
     model_config: MapNetConfig = MapNetConfig(),
     stop_at: int | None = None,
     surfaces=None,
+    initial_weights: np.ndarray | None = None,
 ) -> DistillResult:
     """Fit ``h`` so that ``f_B(warp(h(P_A(src)))) ~ tgt`` under the fold/cone/seam/smooth terms.
 
@@ -454,6 +455,9 @@ def distill(
         surfaces: ``(f_A, f_B)`` neural surfaces (:class:`nssm.neural_surface.FrozenSurface`) for
             ``surface: neural`` (``f_A`` may be None unless ``params.smooth_on`` is ``surface_map``);
             None maps against B's exact piecewise-linear layout.
+        initial_weights: a flat parameter vector of a :class:`MapNet` of ``model_config`` (e.g. a
+            distill-map artifact's ``h_weights``) to start from instead of the identity (the
+            refine-map stage's warm start); a checkpoint, when one exists, still wins.
     Raises:
         DistillNaNError: a loss term became NaN/inf (names the iteration and the term).
     """
@@ -469,6 +473,12 @@ def distill(
 
     torch.manual_seed(seed)
     model = MapNet(model_config)
+    if initial_weights is not None:
+        flat = torch.as_tensor(np.asarray(initial_weights), dtype=dtype)
+        n_expected = sum(p.numel() for p in model.parameters())
+        if flat.numel() != n_expected:
+            raise DistillError(f"initial weights have {flat.numel()} values, the map network {n_expected}")
+        torch.nn.utils.vector_to_parameters(flat, model.parameters())
     opt = torch.optim.Adam(model.parameters(), lr=params.lr)
     gen = torch.Generator().manual_seed(seed + 1)
     rng = np.random.default_rng(seed)

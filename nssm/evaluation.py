@@ -103,7 +103,7 @@ def evaluate_maps(VA, FA, VB, FB, map_ab, map_ba, truth: GroundTruth, params: di
 
 
 def run_evaluate(intake_a, intake_b, map_path, map_stage, adapter_name, root, src, tgt, out_path, params,
-                 code_fingerprint="") -> dict:
+                 code_fingerprint="", method: str | None = None) -> dict:
     from .artifact import StageClock, read_artifact, write_artifact
 
     clock = StageClock()
@@ -121,7 +121,8 @@ def run_evaluate(intake_a, intake_b, map_path, map_stage, adapter_name, root, sr
         raise DatasetError(f"{map_path}: face ids out of range for this pair's meshes -- it belongs to another pair")
     truth = load_ground_truth(adapter_name, root, src, tgt, a, b)
     result = evaluate_maps(a["vertices"], a["faces"], b["vertices"], b["faces"], map_ab, map_ba, truth, params)
-    method = "nssm" if map_stage == "distill-map" else map_stage.removeprefix("baseline-")
+    if method is None:
+        method = "nssm" if map_stage == "distill-map" else map_stage.removeprefix("baseline-")
     attrs = {**result["attrs"], "method": method, "src": src, "tgt": tgt}
     write_artifact(
         out_path, "evaluate", result["arrays"], params=params,

@@ -335,7 +335,9 @@ def run_figures(intake_a_path, intake_b_path, cones_path, cut_a_path, cut_b_path
     cones = read_artifact(cones_path, "cone-selection", ["vertices_a", "vertices_b"])
     cut_a = read_artifact(cut_a_path, "cut-slim", cut)
     cut_b = read_artifact(cut_b_path, "cut-slim", cut)
-    dense = read_artifact(map_path, "distill-map", ["map_ba_face", "map_ba_bary"])
+    # our final map: refine-map's where it ran, else distill-map's (both carry the dense maps)
+    map_stage = "refine-map" if Path(map_path).name.startswith("refine-map") else "distill-map"
+    dense = read_artifact(map_path, map_stage, ["map_ba_face", "map_ba_bary"])
     cone_arrays = {"vertices_a": cones["vertices_a"], "vertices_b": cones["vertices_b"], "centre": cones.attrs["centre"]}
     names = (Path(intake_a_path).parent.name, Path(intake_b_path).parent.name)
     written = pair_figures(out_dir, intake_a.arrays, intake_b.arrays, cone_arrays, cut_a.arrays, cut_b.arrays,

@@ -52,6 +52,7 @@ class IntakeResult:
     report_input: dict = field(default_factory=dict)
     report: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    up_axis: str = "+Y"  # the axis rotated onto +Y (auto resolved)
 
     @property
     def C(self) -> float:
@@ -153,7 +154,11 @@ def intake_mesh(V, F, path, params: dict) -> IntakeResult:
         )
 
     # Normalise: rotate the given up axis onto +Y, centre the bounding box, longest side 1.
-    R = _UP_AXES[params["up_axis"]]
+    up_axis, up_warning = resolve_up_axis(work.V, params["up_axis"], path)
+    if up_warning:
+        log.warning("%s", up_warning)
+        warnings.append(up_warning)
+    R = _UP_AXES[up_axis]
     rotated = work.V @ R.T
     lo, hi = rotated.min(0), rotated.max(0)
     centre = 0.5 * (lo + hi)
@@ -176,7 +181,35 @@ def intake_mesh(V, F, path, params: dict) -> IntakeResult:
         report_input=report_input,
         report=report,
         warnings=warnings,
+        up_axis=up_axis,
     )
+
+
+def longest_axis(V: np.ndarray) -> str:
+    """``"+X"``, ``"+Y"`` or ``"+Z"``: the axis of the longest bounding-box side of ``V (n,3)``."""
+    return "+" + "XYZ"[int(np.argmax(np.ptp(np.asarray(V, np.float64), axis=0)))]
+
+
+def resolve_up_axis(V: np.ndarray, configured: str, path) -> tuple[str, str | None]:
+    """The up axis intake rotates onto +Y, and a warning when the configured one looks wrong.
+
+    ``auto`` takes the axis of the longest bounding-box side, pointing the positive way: right for
+    every standing figure of the bundled datasets whose up axis is unknown per shape (all 12 SHREC'19
+    dev scans, head up along +Y or +Z; FAUST's 50 along +Y), wrong for poses with spread limbs (6 of
+    TOSCA's 24 shapes are longest along x): a dataset with one known up axis should say it.
+    A configured axis whose bounding-box side is under half the longest gets a warning: a standing
+    figure would then be lying on its side.
+    """
+    if configured == "auto":
+        return longest_axis(V), None
+    ext = np.ptp(np.asarray(V, np.float64), axis=0)
+    side = ext["XYZ".index(configured[1])]
+    if side < 0.5 * ext.max():
+        return configured, (
+            f"{path}: the configured up axis {configured} spans {side / ext.max():.2f} of the longest bounding-box "
+            f"side ({longest_axis(V)}): if the shape stands upright, set intake.up_axis (per dataset: "
+            "datasets.<name>.overrides.intake.up_axis) to its up axis, or to auto (the longest side)")
+    return configured, None
 
 
 def _size_warnings(path, n_faces: int) -> list[str]:
@@ -479,6 +512,7 @@ def run_intake(mesh_path, out_path, params: dict, code_fingerprint: str = "") ->
             "repairs_json": json.dumps(result.repairs),
             "report_input_json": json.dumps(result.report_input),
             "report_json": json.dumps(result.report),
+            "up_axis": result.up_axis,
         },
         code_fingerprint=code_fingerprint,
         clock=clock,

@@ -28,6 +28,7 @@ STAGES = (
     "overfit-fA",
     "overfit-fB",
     "distill-map",
+    "refine-map",
     "evaluate",
 )
 
@@ -103,6 +104,7 @@ _register(
             ("repairs_json", "list of repairs applied, each {repair, count, detail}"),
             ("report_input_json", "topology report of the file as read"),
             ("report_json", "topology report of the result (closed, one component, genus 0)"),
+            ("up_axis", "the input axis rotated onto +Y (intake.up_axis, with auto resolved to the longest side)"),
         ),
     )
 )
@@ -144,9 +146,15 @@ _register(
 _register(
     Layout(
         stage="baseline-zoomout",
-        doc="One per pair. ZoomOut (pyFM): WKS-fitted 4x4 functional map refined to 50x50, both directions.",
+        doc=(
+            "One per pair and preset, both directions. ZoomOut (pyFM). `baseline-zoomout.h5` (method zoomout, preset "
+            "readme): pyFM's README quick start, 30x30 fitted with the orientation term, ZoomOut to 100. "
+            "`baseline-zoomout_paper.h5` (method zoomout_paper, preset paper): WKS-fitted 4x4 refined to 50x50."
+        ),
         fields=DENSE_MAP_FIELDS,
-        attrs=(("seconds_ab", "time of the A->B map"), ("seconds_ba", "time of the B->A map")),
+        attrs=(("seconds_ab", "time of the A->B map"), ("seconds_ba", "time of the B->A map"),
+               ("preset", "readme or paper (nssm.baselines.ZOOMOUT_PRESETS)"),
+               ("configuration_json", "the preset's preprocess, fit and zoomout_refine arguments")),
     )
 )
 
@@ -417,6 +425,47 @@ _register(
             ("n_overlap", "vertices of B covered by more than one mapped triangle"),
             ("n_unlocated", "vertices of B in no mapped triangle (nearest used)"),
             ("iterations", "iterations run"),
+            ("h_config_json", "MapNet configuration, to rebuild h from h_weights"),
+        ),
+    )
+)
+
+_register(
+    Layout(
+        stage="refine-map",
+        doc=(
+            "One per pair. ZoomOut (pyFM) started from distill-map's dense maps, checked per direction without ground "
+            "truth (3D inversions, displacement from our map; nssm.refine), then h distilled again from distill-map's "
+            "weights with the accepted refined vertex correspondences as matches; the final dense maps as in "
+            "distill-map. Where both directions are rejected, distill-map's maps are copied (attr `refined` false)."
+        ),
+        fields=DENSE_MAP_FIELDS + (
+            Field("zoomout_vertex_ab", "int64", ("n_a",), "ZoomOut's vertex map A -> B (our map's nearest vertex if rejected)"),
+            Field("zoomout_vertex_ba", "int64", ("n_b",), "ZoomOut's vertex map B -> A (likewise)"),
+            Field("loss_matches", "float64", ("it",), "L1 match term of the second distillation", optional=True),
+            Field("loss_fold", "float64", ("it",), "fold term", optional=True),
+            Field("loss_cones", "float64", ("it",), "cone term", optional=True),
+            Field("loss_seamless", "float64", ("it",), "seamless boundary term", optional=True),
+            Field("loss_smooth", "float64", ("it",), "Jacobian smoothness term", optional=True),
+            Field("loss_total", "float64", ("it",), "weighted total", optional=True),
+            Field("mapped_uv_a", "float64", ("n_cut_a", 2), "h of every cut vertex of A (before the warp)"),
+            Field("h_weights", "float32", ("p",), "parameters of the final h, flattened in module order"),
+        ),
+        attrs=(
+            ("refined", "true when at least one direction was accepted and h was distilled again"),
+            ("accepted_ab", "the A -> B refinement passed the check"),
+            ("accepted_ba", "the B -> A refinement passed the check"),
+            ("reason_ab", "why (accepted, or what failed)"),
+            ("reason_ba", "why"),
+            ("inv_ab_before", "3D inversion fraction of distill-map's A -> B map"),
+            ("inv_ab_after", "the same for ZoomOut's vertex map"),
+            ("displacement_ab", "mean distance between the two A -> B images, / sqrt(area(B))"),
+            ("n_flipped", "mapped triangles of A with negative area in the square"),
+            ("n_overlap", "vertices of B covered by more than one mapped triangle"),
+            ("n_unlocated", "vertices of B in no mapped triangle (nearest used)"),
+            ("iterations", "iterations of the second distillation (0 when not refined)"),
+            ("n_refined_matches", "matches it was distilled from"),
+            ("zoomout_seconds", "seconds of the spectral part"),
             ("h_config_json", "MapNet configuration, to rebuild h from h_weights"),
         ),
     )

@@ -12,6 +12,8 @@ import numpy as np
 
 PAIR_STAGES = ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "distill-map")
 SHAPE_STAGES = ("intake", "render-views", "vit-features")
+# Pair stages only in some configurations (neural surfaces, refinement): counted where they ran.
+OPTIONAL_PAIR_STAGES = ("overfit-fA", "overfit-fB", "refine-map")
 
 
 def _seconds(tsv: Path) -> float:
@@ -52,7 +54,9 @@ def collect(results_dir, dataset: str, pairs, methods, stored: dict | None = Non
             except ArtifactError as exc:
                 row[method] = {"error": str(exc).split(" -- ")[0]}
         bench = base / "benchmarks"
-        row["seconds_pair"] = sum(_seconds(bench / "pairs" / src / tgt / f"{s}.tsv") for s in PAIR_STAGES)
+        row["seconds_pair"] = sum(_seconds(bench / "pairs" / src / tgt / f"{s}.tsv") for s in PAIR_STAGES) + sum(
+            t for t in (_seconds(bench / "pairs" / src / tgt / f"{s}.tsv") for s in OPTIONAL_PAIR_STAGES)
+            if not math.isnan(t))
         row["seconds_shapes"] = sum(_seconds(bench / "shapes" / s / f"{st}.tsv") for s in (src, tgt) for st in SHAPE_STAGES)
         rows.append(row)
     return rows

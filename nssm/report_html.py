@@ -26,15 +26,18 @@ from .report import PAIR_STAGES, SHAPE_STAGES, _seconds, collect, stored_readers
 # The stages whose artifacts a method's evaluation needs, in pipeline order (shape stages first).
 METHOD_CHAIN = {
     "nssm": ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "overfit-fA", "overfit-fB",
-             "distill-map"),
+             "distill-map", "refine-map"),
+    "nssm_distill": ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "overfit-fA",
+                     "overfit-fB", "distill-map"),
     "zoomout": ("baseline-zoomout",),
+    "zoomout_paper": ("baseline-zoomout_paper",),
     "icp": ("align", "baseline-icp"),
     "bim": ("baseline-bim",),
 }
 # Shape stages each method needs (ZoomOut and BIM only read intake).
-METHOD_SHAPE_STAGES = {"nssm": SHAPE_STAGES, "icp": SHAPE_STAGES, "zoomout": ("intake",), "bim": ("intake",)}
+METHOD_SHAPE_STAGES = {"nssm": SHAPE_STAGES, "nssm_distill": SHAPE_STAGES, "icp": SHAPE_STAGES, "zoomout": ("intake",), "zoomout_paper": ("intake",), "bim": ("intake",)}
 # Pair stages whose seconds make a method's map (the shape stages are shared between pairs).
-METHOD_SECONDS = {"nssm": PAIR_STAGES, "zoomout": ("baseline-zoomout",), "icp": ("baseline-icp",),
+METHOD_SECONDS = {"nssm": PAIR_STAGES + ("refine-map",), "nssm_distill": PAIR_STAGES, "zoomout": ("baseline-zoomout",), "zoomout_paper": ("baseline-zoomout_paper",), "icp": ("baseline-icp",),
                   "bim": ("baseline-bim",)}
 FIGURES = (("transfer.png", "colour transfer"), ("cones_cut_A.png", "cones and cut on A"),
            ("cones_cut_B.png", "cones and cut on B"))
@@ -92,6 +95,13 @@ def _repo_path(repo: Path, path) -> Path:
     return path if path.is_absolute() else repo / path
 
 
+def _refine_enabled(config: dict, dataset: str) -> bool:
+    """refine_map.enabled for a dataset (its overrides win); true when the config predates the stage."""
+    section = dict(config.get("refine_map", {}))
+    section.update(config["datasets"][dataset].get("overrides", {}).get("refine_map", {}))
+    return bool(section.get("enabled", True))
+
+
 def collect_dataset(results_dir, name: str, config: dict, repo: Path) -> DatasetReport:
     """Everything the page shows about one dataset of the run."""
     from .artifact import read_artifact
@@ -104,7 +114,8 @@ def collect_dataset(results_dir, name: str, config: dict, repo: Path) -> Dataset
     baselines = list(config.get("baselines", []))
     computed = dataset_baselines(entry["adapter"], baselines)
     stored = stored_result_baselines(entry["adapter"], baselines)
-    methods = ["nssm"] + computed + [m for m in stored if m not in computed]
+    ours = ["nssm", "nssm_distill"] if _refine_enabled(config, name) else ["nssm"]
+    methods = ours + computed + [m for m in stored if m not in computed]
     pairs = read_pairs(_repo_path(repo, entry["pairs"]), entry.get("limit", 0))
     rows = collect(results_dir, name, pairs, methods, stored=stored_readers(entry["adapter"], root, stored))
     base = Path(results_dir) / name
@@ -136,9 +147,9 @@ def collect_dataset(results_dir, name: str, config: dict, repo: Path) -> Dataset
             if "curve_sym" in art:
                 curves_sym.append(art["curve_sym"])
             report.curves[method] = (art["curve_thresholds"], curves, curves_sym)
-        baseline_stages = tuple(f"baseline-{m}" for m in methods if m != "nssm" and m not in stored)
+        baseline_stages = tuple(f"baseline-{m}" for m in methods if not m.startswith("nssm") and m not in stored)
         evaluate_stages = tuple(f"evaluate-{m}" for m in methods if m not in stored)
-        for stage in PAIR_STAGES + ("overfit-fA", "overfit-fB") + baseline_stages + evaluate_stages:
+        for stage in PAIR_STAGES + ("overfit-fA", "overfit-fB", "refine-map") + baseline_stages + evaluate_stages:
             seconds = _seconds(base / "benchmarks" / "pairs" / src / tgt / f"{stage}.tsv")
             if not math.isnan(seconds):
                 report.stage_seconds.setdefault(stage, []).append(seconds)

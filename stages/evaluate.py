@@ -22,6 +22,8 @@ parser.add_argument("--map-stage", default="distill-map",
                     help="stage that wrote --map (distill-map, baseline-zoomout, baseline-icp, baseline-bim)")
 parser.add_argument("--adapter", required=True, help="dataset adapter (ground-truth format): toy, faust_r, shrec07, ...")
 parser.add_argument("--dataset-root", type=Path, required=True, help="dataset folder")
+parser.add_argument("--method", default=None,
+                    help="method name recorded in the artifact (default: nssm for distill-map, else the stage's suffix)")
 parser.add_argument("--src", required=True, help="source shape name")
 parser.add_argument("--tgt", required=True, help="target shape name")
 
@@ -30,7 +32,7 @@ def work(args, params, fingerprint):
     from nssm.evaluation import run_evaluate
 
     run_evaluate(args.intake_a, args.intake_b, args.map, args.map_stage, args.adapter, args.dataset_root,
-                 args.src, args.tgt, args.out, params, fingerprint)
+                 args.src, args.tgt, args.out, params, fingerprint, method=args.method)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ parser = stage_parser(STAGE, __doc__, None)
 add_io(
     parser,
     {"intake_a": "intake artifact of A", "intake_b": "intake artifact of B", "cones": "cone-selection artifact",
-     "cut_a": "cut-slim artifact of A", "cut_b": "cut-slim artifact of B", "map": "distill-map artifact"},
+     "cut_a": "cut-slim artifact of A", "cut_b": "cut-slim artifact of B", "map": "our final map: refine-map (or distill-map) artifact"},
     {"out_dir": "folder for the figure files (created if missing)"},
 )
 parser.add_argument("--resolution", type=int, default=512, help="render side in pixels (default 512)")

@@ -44,6 +44,35 @@ def test_up_axis_rotates_onto_y():
     assert np.argmax(extent) == 1
 
 
+def test_auto_up_axis_takes_the_longest_side_and_a_wrong_axis_warns():
+    V, F = icosphere(1)
+    V = V * [1.0, 0.8, 3.0]  # a "standing" shape, long along +z
+    r = intake(V, F, up_axis="auto")
+    assert r.up_axis == "+Z" and np.argmax(np.ptp(r.vertices, axis=0)) == 1
+    assert not any("up axis" in w for w in r.warnings)
+    r = intake(V, F, up_axis="+Y")  # the default, 0.27 of the longest side: lying on its side
+    assert r.up_axis == "+Y" and any("configured up axis +Y spans 0.27" in w for w in r.warnings)
+    assert not any("up axis" in w for w in intake(V, F, up_axis="+Z").warnings)
+
+
+def test_bundled_datasets_stand_upright_after_intake(shared_data):
+    """Each bundled dataset's configured up axis (config.yaml) puts a standing figure's height on +Y."""
+    from nssm.config import stage_params, validate_config
+    from nssm.datasets import adapter
+    from nssm.meshio import read_mesh
+    import yaml
+
+    from conftest import REPO
+
+    cfg = validate_config(yaml.safe_load((REPO / "config.yaml").read_text()))
+    for name, shape in (("faust_r", "tr_reg_000"), ("tosca_noniso", "8_woman_01"), ("shrec19", "26"), ("shrec19", "1")):
+        entry = cfg["datasets"][name]
+        V, F = read_mesh(adapter(entry["adapter"]).mesh_path(shared_data / name, shape))
+        params = stage_params(cfg, "intake", name)
+        r = intake_mesh(V, F, shape, params)
+        assert np.argmax(np.ptp(r.vertices, axis=0)) == 1, (name, shape)
+
+
 def test_genus_one_is_refused_with_genus():
     V, F = torus()
     with pytest.raises(InputMeshError, match="genus 1"):

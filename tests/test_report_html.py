@@ -39,7 +39,9 @@ def _evaluate(path, acc, bij=0.01, inv=0.0, sym=True):
 
 def _config(tmp_path, pairs):
     (tmp_path / "pairs.txt").write_text("".join(f"{s}\t{t}\n" for s, t in pairs))
+    # refine_map off: nssm is then the only one of our methods (with it, nssm_distill gets a column too)
     return validate_config({"run": "d", "results": str(tmp_path / "results"), "baselines": ["zoomout", "icp", "bim"],
+                            "refine_map": {"enabled": False},
                             "datasets": {"d": {"adapter": "toy", "root": str(tmp_path),
                                                "pairs": str(tmp_path / "pairs.txt")}}})
 

@@ -17,8 +17,10 @@ from conftest import REPO, copy_workflow, icosphere
 PER_SHAPE = {"intake", "render_views", "vit_features"}
 # overfit-fB is in the DAG with distill_map.surface: neural (the default); overfit-fA only with
 # neural_smoothness: surface_map
-PER_PAIR = {"align", "lift_matches", "cone_selection", "overfit_fB", "distill_map", "baseline_zoomout", "baseline_icp"}
+PER_PAIR = {"align", "lift_matches", "cone_selection", "overfit_fB", "distill_map", "refine_map", "baseline_icp"}
 BASELINES = {"baseline_zoomout", "baseline_icp"}  # not needed by `demo`
+# ours (nssm = refine-map's map, nssm_distill = distill-map's) and the baselines zoomout, zoomout_paper, icp
+EVALUATIONS = 5
 
 
 def snakemake(*args, cwd=REPO, check=True):
@@ -57,7 +59,8 @@ def test_dry_run_lists_every_job_of_the_toy_pair(repo):
     jobs = planned_jobs(*repo, "all")
     assert {k: jobs[k] for k in PER_SHAPE} == {k: 2 for k in PER_SHAPE}
     assert {k: jobs[k] for k in PER_PAIR} == {k: 1 for k in PER_PAIR}
-    assert jobs["cut_slim"] == 2 and jobs["evaluate"] == 3  # ours, ZoomOut's and ICP's
+    assert jobs["baseline_zoomout"] == 2  # the README's setting and the paper's
+    assert jobs["cut_slim"] == 2 and jobs["evaluate"] == EVALUATIONS
     assert "baseline_bim" not in jobs  # the toy dataset ships no BIM results
 
 
@@ -65,14 +68,19 @@ def test_dry_run_of_the_faust_dev_pairs_has_per_shape_jobs_once_per_shape(shared
     jobs = planned_jobs(*repo, "--config", "run=faust_r")
     assert {k: jobs[k] for k in PER_SHAPE} == {k: 50 for k in PER_SHAPE}
     assert {k: jobs[k] for k in PER_PAIR} == {k: 97 for k in PER_PAIR}
-    assert jobs["cut_slim"] == 194 and jobs["evaluate"] == 3 * 97 and "baseline_bim" not in jobs
+    assert jobs["cut_slim"] == 194 and jobs["evaluate"] == EVALUATIONS * 97 and "baseline_bim" not in jobs
 
 
 def test_bim_is_in_the_dag_only_where_the_dataset_ships_its_maps(shared_data, repo):
     jobs = planned_jobs(*repo, "report", "--config", "run=tosca_noniso")
-    assert jobs["baseline_bim"] == 95 and jobs["evaluate"] == 4 * 95 and jobs["report"] == 1
+    assert jobs["baseline_bim"] == 95 and jobs["evaluate"] == (EVALUATIONS + 1) * 95 and jobs["report"] == 1
     jobs = planned_jobs(*repo, "baselines", "--config", "run=shrec07")  # SHREC'07 ships errors only: read by the report
-    assert "baseline_bim" not in jobs and jobs["evaluate"] == 2 * 17
+    assert "baseline_bim" not in jobs and jobs["evaluate"] == 3 * 17  # zoomout, zoomout_paper, icp
+
+
+def test_refinement_can_be_switched_off(repo):
+    jobs = planned_jobs(*repo, "all", "--config", "refine_map={enabled: false}")
+    assert "refine_map" not in jobs and jobs["evaluate"] == EVALUATIONS - 1  # nssm is distill-map's map
 
 
 def test_neural_surface_brings_the_overfit_stages_into_the_dag(repo):
@@ -134,7 +142,7 @@ def fake_workflow(tmp_path_factory):
 
 # `demo` itself has no output files: it always runs, writing the page and printing the summary
 NOTHING = {"demo": 1}
-DOWNSTREAM_OF_CUT = {"cut_slim", "overfit_fB", "distill_map", "evaluate", "pair_figures", "demo"}
+DOWNSTREAM_OF_CUT = {"cut_slim", "overfit_fB", "distill_map", "refine_map", "evaluate", "pair_figures", "demo"}
 
 
 def test_nothing_reruns_without_a_change(fake_workflow):
@@ -179,7 +187,8 @@ def implemented(stage: str) -> bool:
 
 
 SHAPE_STAGES = ("intake", "render-views", "vit-features")
-PAIR_STAGES = ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "distill-map", "evaluate-nssm")
+PAIR_STAGES = ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "distill-map", "refine-map",
+               "evaluate-nssm")
 
 
 def test_smoke_run_on_the_toy_pair(tmp_path):
@@ -190,7 +199,7 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
     """
     # a short distillation keeps the suite fast; `make demo` runs the default schedule
     out = snakemake(
-        *repo_workflow(tmp_path), "demo", "--keep-going", "--config", "distill_map={iterations: 200, outlier_every: 100}", check=False,
+        *repo_workflow(tmp_path), "demo", "--keep-going", "--config", "distill_map={iterations: 200, outlier_every: 100}", "refine_map={iterations: 300}", check=False,
     )
     toy = tmp_path / "results" / "toy"
     chain = [(f"shapes/{shape}", stage) for stage in SHAPE_STAGES for shape in ("creature_A", "creature_B")]
@@ -225,17 +234,40 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
     assert (out.returncode == 0) == (not blocked), out.stdout[-2000:]
     if not blocked:
         evaluation = read_artifact(pair / "evaluate-nssm.h5", "evaluate")
-        # measured: Acc 0.046 and no flipped triangle in the square (Inv 0.0004 by the 3D test)
-        assert evaluation.attrs["acc"] < 0.05 and evaluation.attrs["inv"] < 0.005
-        assert read_artifact(pair / "distill-map.h5", "distill-map").attrs["n_flipped"] == 0
+        distilled = read_artifact(pair / "evaluate-nssm_distill.h5", "evaluate")
+        # The distillation must beat h = identity (the map straight through the two layouts, Acc 0.046)
+        # by a clear margin, and the refinement must not lose what it gained.
+        untrained = identity_h_accuracy(toy, pair)
+        assert distilled.attrs["acc"] < 0.8 * untrained, (distilled.attrs["acc"], untrained)
+        assert evaluation.attrs["acc"] < 0.8 * untrained and evaluation.attrs["inv"] < 0.005, evaluation.attrs
+        refined = read_artifact(pair / "refine-map.h5", "refine-map")
+        assert refined.attrs["refined"] and refined.attrs["n_flipped"] == 0
         # the demo also makes the pair's figures and a page, and ends on the summary naming them
         assert (pair / "figures" / "transfer.png").is_file() and (tmp_path / "results/bench/demo.html").is_file()
         summary = out.stdout.split("=== nssm summary ===", 1)[1]
         row = re.search(r"^ +nssm +([\d.]+) +([\d.]+) +([\d.]+) +(\S+)$", summary, re.M)
         assert row and abs(float(row.group(1)) - evaluation.attrs["acc"]) < 1e-3, summary
-        assert row.group(4).endswith("creature_A/creature_B/distill-map.h5")
+        assert row.group(4).endswith("creature_A/creature_B/refine-map.h5")
         assert "figures/ transfer.png, transfer_A.ply, transfer_B.ply" in summary
         assert "report: results/bench/demo.html" in summary
+
+
+def identity_h_accuracy(toy, pair) -> float:
+    """Acc of the untrained map (h = identity) through the pair's two layouts: what distillation must beat."""
+    from nssm.distill import CutSide, MapNet, extract_maps
+    from nssm.evaluation import evaluate_maps, load_ground_truth
+
+    def side(name):
+        a = read_artifact(pair / f"cut-slim-{name}.h5", "cut-slim")
+        return CutSide(a["uv"], a["faces"], a["xyz"], a["vertex_origin"], a["twins"], a["twin_pivot"], a["twin_angle"])
+
+    a = read_artifact(toy / "shapes/creature_A/intake.h5", "intake")
+    b = read_artifact(toy / "shapes/creature_B/intake.h5", "intake")
+    maps = extract_maps(MapNet(), side("A"), side("B"), len(a["vertices"]), len(b["vertices"]))
+    truth = load_ground_truth("toy", REPO / "data" / "toy", "creature_A", "creature_B", a, b)
+    result = evaluate_maps(a["vertices"], a["faces"], b["vertices"], b["faces"], (maps["map_ab_face"], maps["map_ab_bary"]),
+                           (maps["map_ba_face"], maps["map_ba_bary"]), truth, {"symmetric": True, "curve_max": 0.5, "curve_steps": 11})
+    return result["attrs"]["acc"]
 
 
 def test_baselines_run_and_are_evaluated_on_the_toy_pair(tmp_path):

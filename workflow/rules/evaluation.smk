@@ -1,17 +1,35 @@
 # Baselines and evaluation. Every method's map is scored by the same evaluate stage.
 
-# method -> (stage that writes its dense maps, artifact file name in the pair folder)
+# method -> (stage that writes its dense maps, artifact file name in the pair folder). nssm is our final
+# map: refine-map's where refine_map.enabled (the default), else distill-map's; nssm_distill is
+# distill-map's map before the refinement (only where refine-map runs).
 MAP_SOURCES = {
-    "nssm": ("distill-map", "distill-map.h5"),
+    "nssm": ("refine-map", "refine-map.h5"),
+    "nssm_distill": ("distill-map", "distill-map.h5"),
     "zoomout": ("baseline-zoomout", "baseline-zoomout.h5"),
+    "zoomout_paper": ("baseline-zoomout", "baseline-zoomout_paper.h5"),
     "icp": ("baseline-icp", "baseline-icp.h5"),
     "bim": ("baseline-bim", "baseline-bim.h5"),
 }
 
 
+def refine_enabled(dataset):
+    return stage_params(config, "refine_map", dataset)["enabled"]
+
+
+def map_source(dataset, method):
+    if method == "nssm" and not refine_enabled(dataset):
+        return MAP_SOURCES["nssm_distill"]
+    return MAP_SOURCES[method]
+
+
+def our_methods(dataset):
+    return ["nssm", "nssm_distill"] if refine_enabled(dataset) else ["nssm"]
+
+
 def dataset_methods(dataset):
-    """nssm and the configured baselines the DAG computes for this dataset (bim only where it is stored)."""
-    return ["nssm"] + dataset_baselines(config["datasets"][dataset]["adapter"], config["baselines"])
+    """Our methods and the configured baselines the DAG computes for this dataset (bim only where it is stored)."""
+    return our_methods(dataset) + dataset_baselines(config["datasets"][dataset]["adapter"], config["baselines"])
 
 
 def report_methods(dataset):
@@ -25,13 +43,24 @@ def all_baseline_outputs():
     return [
         path
         for name in run_datasets(config)
-        for method in dataset_methods(name)[1:]
+        for method in dataset_baselines(config["datasets"][name]["adapter"], config["baselines"])
         for path in pair_outputs(name, f"evaluate-{method}")
     ]
 
 
+def all_our_outputs():
+    """Our evaluate artifacts (final map, and the map before refinement where refine-map runs)."""
+    return [path for name in run_datasets(config) for method in our_methods(name)
+            for path in pair_outputs(name, f"evaluate-{method}")]
+
+
 wildcard_constraints:
     method="|".join(MAP_SOURCES),
+
+
+# zoomout: pyFM's README quick start (the strongest setting); zoomout_paper: as the NSSM paper ran it.
+# The method name is the file suffix: baseline-zoomout.h5, baseline-zoomout_paper.h5.
+ZOOMOUT_PRESET = {"": "readme", "_paper": "paper"}
 
 
 rule baseline_zoomout:
@@ -39,19 +68,22 @@ rule baseline_zoomout:
         intake_a=shape_file("intake", "src"),
         intake_b=shape_file("intake", "tgt"),
     output:
-        artifact=PAIR_DIR + "/baseline-zoomout.h5",
+        artifact=PAIR_DIR + "/baseline-zoomout{variant}.h5",
+    wildcard_constraints:
+        variant="|_paper",
     params:
         code=code("baseline-zoomout"),
         script=stage_script("baseline-zoomout"),
+        preset=lambda wildcards: ZOOMOUT_PRESET[wildcards.variant],
     log:
-        LOGS + "/pairs/{src}/{tgt}/baseline-zoomout.log",
+        LOGS + "/pairs/{src}/{tgt}/baseline-zoomout{variant}.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/baseline-zoomout.tsv"
+        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/baseline-zoomout{variant}.tsv"
     threads: threads_of("baseline_zoomout")
     resources:
         **resources_of("baseline_zoomout"),
     shell:
-        "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b}"
+        "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --preset {params.preset}"
         " --out {output.artifact} --threads {threads} > {log} 2>&1"
 
 
@@ -107,7 +139,7 @@ rule baseline_bim:
 
 
 def get_map(wildcards):
-    return f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/{MAP_SOURCES[wildcards.method][1]}"
+    return f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/{map_source(wildcards.dataset, wildcards.method)[1]}"
 
 
 rule evaluate:
@@ -122,7 +154,7 @@ rule evaluate:
         flags=flags("evaluate"),
         code=code("evaluate"),
         script=stage_script("evaluate"),
-        map_stage=lambda wildcards: MAP_SOURCES[wildcards.method][0],
+        map_stage=lambda wildcards: map_source(wildcards.dataset, wildcards.method)[0],
         adapter=lambda wildcards: config["datasets"][wildcards.dataset]["adapter"],
         root=lambda wildcards: str(dataset_root(wildcards.dataset)),
     log:
@@ -135,5 +167,5 @@ rule evaluate:
     shell:
         "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --map {input.map}"
         " --map-stage {params.map_stage} --adapter {params.adapter} --dataset-root {params.root}"
-        " --src {wildcards.src} --tgt {wildcards.tgt} --out {output.artifact} {params.flags}"
+        " --src {wildcards.src} --tgt {wildcards.tgt} --method {wildcards.method} --out {output.artifact} {params.flags}"
         " --threads {threads} > {log} 2>&1"

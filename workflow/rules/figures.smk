@@ -21,7 +21,8 @@ rule pair_figures:
         cones=rules.cone_selection.output.artifact,
         cut_a=PAIR_DIR + "/cut-slim-A.h5",
         cut_b=PAIR_DIR + "/cut-slim-B.h5",
-        map=rules.distill_map.output.artifact,
+        map=lambda wildcards: f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/"
+        + map_source(wildcards.dataset, "nssm")[1],
     output:
         cones_cut_a=FIGURES_DIR + "/cones_cut_A.png",
         cones_cut_b=FIGURES_DIR + "/cones_cut_B.png",

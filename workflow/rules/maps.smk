@@ -81,3 +81,33 @@ rule distill_map:
     shell:
         "{PYTHON} {params.script} --cut-a {input.cut_a} --cut-b {input.cut_b} --matches {input.matches}"
         " {params.surface_args} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+
+
+rule refine_map:
+    # ZoomOut from our map, checked per direction, then h distilled again from distill-map's weights
+    # (nssm/stage_refine.py); in the DAG where refine_map.enabled (the default).
+    input:
+        unpack(neural_surfaces),
+        intake_a=shape_file("intake", "src"),
+        intake_b=shape_file("intake", "tgt"),
+        cut_a=PAIR_DIR + "/cut-slim-A.h5",
+        cut_b=PAIR_DIR + "/cut-slim-B.h5",
+        distill=rules.distill_map.output.artifact,
+    output:
+        artifact=PAIR_DIR + "/refine-map.h5",
+    params:
+        flags=flags("refine_map"),
+        code=code("refine-map"),
+        script=stage_script("refine-map"),
+        surface_args=lambda wildcards, input: f"--surface-b {input.surface_b}" if "surface_b" in input.keys() else "",
+    log:
+        LOGS + "/pairs/{src}/{tgt}/refine-map.log",
+    benchmark:
+        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/refine-map.tsv"
+    threads: threads_of("refine_map")
+    resources:
+        **resources_of("refine_map"),
+    shell:
+        "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --cut-a {input.cut_a}"
+        " --cut-b {input.cut_b} --distill {input.distill} {params.surface_args} --out {output.artifact}"
+        " {params.flags} --threads {threads} > {log} 2>&1"

@@ -27,7 +27,7 @@ rule report:
     # always shows the current results and config. Declared outputs would go stale: once the page written
     # after a failure exists, Snakemake would not rebuild the failed pairs' missing evaluations for it.
     input:
-        all_pair_outputs("evaluate-nssm"),
+        all_our_outputs(),
         all_baseline_outputs(),
     run:
         write_batch_report(REPORT_STEM + ".html", REPORT_STEM + ".config.yaml")

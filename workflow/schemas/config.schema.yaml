@@ -48,11 +48,12 @@ properties:
     description: Folder for all outputs; results/<dataset>/shapes/<shape>/ and results/<dataset>/pairs/<src>/<tgt>/.
   baselines:
     type: array
-    items: {type: string, enum: [zoomout, icp, bim]}
-    default: [zoomout, icp, bim]
+    items: {type: string, enum: [zoomout, zoomout_paper, icp, bim]}
+    default: [zoomout, zoomout_paper, icp, bim]
     description: >
       Baselines computed and evaluated beside nssm by `rule all`, `rule baselines`, `bench` and `report`:
-      zoomout (ZoomOut from pyFM), icp (nearest neighbour after our alignment and rigid ICP), bim (Blended
+      zoomout (ZoomOut from pyFM as its README's quick start runs it: 30x30 with the orientation term, ZoomOut
+      to 100), zoomout_paper (ZoomOut as the NSSM paper ran it: 4x4, no orientation term, to 50), icp (nearest neighbour after our alignment and rigid ICP), bim (Blended
       Intrinsic Maps from the results stored with a dataset; only where the dataset ships them, i.e.
       tosca_noniso's dense maps, scored like the others, and shrec07's per-landmark errors, shown in the
       report; skipped for the other datasets). Their maps are scored by the same evaluate stage.
@@ -112,9 +113,14 @@ properties:
         description: Make face orientation consistent and outward (recorded) instead of refusing an inconsistently oriented mesh.
       up_axis:
         type: string
-        enum: ["+Y", "-Y", "+X", "-X", "+Z", "-Z"]
+        enum: ["+Y", "-Y", "+X", "-X", "+Z", "-Z", "auto"]
         default: "+Y"
-        description: The input's up axis; intake rotates it onto +Y.
+        description: >
+          The input's up axis; intake rotates it onto +Y (renders and alignment assume upright shapes
+          turned about the up axis). auto takes each shape's longest bounding-box side, positive way
+          (right for standing figures; recorded in the intake artifact as up_axis). A configured axis
+          much shorter than the longest side gets a warning in the intake log. The bundled datasets
+          set theirs from the data: faust_r +Y, tosca_noniso +Z, shrec19 and shrec07 auto.
 
   render_views:
     type: object
@@ -552,6 +558,92 @@ properties:
         type: integer
         default: 0
         description: Random seed.
+
+  refine_map:
+    type: object
+    additionalProperties: false
+    default: {}
+    description: >
+      Spectral refinement of our map (per pair, after distill-map): ZoomOut (pyFM) started from
+      distill-map's dense maps, each direction checked without ground truth, then h distilled again
+      from distill-map's weights with the refined vertex correspondences as matches (nssm/refine.py,
+      nssm/stage_refine.py). The method nssm is this stage's map when enabled, nssm_distill the map
+      before it.
+    properties:
+      enabled:
+        type: boolean
+        default: true
+        description: >
+          Run refine-map and score its map as nssm (distill-map's as nssm_distill). false: nssm is
+          distill-map's map and the stage is not in the DAG.
+      k_init:
+        type: integer
+        minimum: 2
+        default: 20
+        description: Eigenfunctions of the functional map read off our dense map (ZoomOut's start).
+      k_final:
+        type: integer
+        minimum: 2
+        default: 100
+        description: Eigenfunctions after ZoomOut.
+      step:
+        type: integer
+        minimum: 1
+        default: 4
+        description: Eigenfunctions added per ZoomOut iteration.
+      max_inv_increase:
+        type: number
+        minimum: 0
+        default: 0.25
+        description: >
+          A direction is rejected when ZoomOut's vertex map has this much more of its triangles
+          inverted (the 3D test of evaluate) than our map: an orientation-reversed map inverts about
+          half, a vertex map of the right orientation 5-10 %.
+      max_displacement:
+        type: number
+        minimum: 0
+        default: 0.1
+        description: >
+          A direction is rejected when its images move this far from our map's on average (in units of
+          sqrt(area) of the target): ZoomOut then found another map than ours, not a refinement of it.
+      iterations:
+        type: integer
+        minimum: 1
+        default: 2000
+        description: >
+          Iterations of the second, warm-started distillation of h. FAUST tr_reg_000 -> tr_reg_001 (a tuning
+          pair): Acc 0.0296 after 1000 (lr 1e-3, 1024 matches a batch), 0.0271 after 2000 (512), against 0.0200
+          for ZoomOut's vertex map it is distilled from (0.072 before refinement).
+      lr:
+        type: number
+        exclusiveMinimum: 0
+        default: 1.0e-3
+        description: Its Adam learning rate (cosine decay, no warm-up); 3e-4 gave 0.0321 after 1000 iterations.
+      n_matches:
+        type: integer
+        minimum: 1
+        default: 512
+        description: Refined matches per iteration.
+      weight_smooth:
+        type: number
+        minimum: 0
+        default: 0.1
+        description: Weight of the Jacobian smoothness term (as distill_map's; 0.01 gave 0.0285 against 0.0271).
+      outlier_every:
+        type: integer
+        minimum: 0
+        default: 0
+        description: Drop the worst outlier_fraction of the remaining matches every this many iterations (0 = never).
+      outlier_fraction:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 0.0
+        description: Fraction of the remaining matches dropped at each outlier step.
+      seed:
+        type: integer
+        default: 0
+        description: Random seed of the second distillation.
 
   evaluate:
     type: object

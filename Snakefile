@@ -28,7 +28,7 @@ localrules:
 
 rule all:
     input:
-        all_pair_outputs("evaluate-nssm"),
+        all_our_outputs(),
         all_baseline_outputs(),
     default_target: True
 
@@ -81,7 +81,7 @@ rule bench:
     # One command for a dataset's dev list end to end:  snakemake --cores 2 bench --config run=faust_r
     # (Snakemake skips it when a pair failed; `report` is the target that lists failed pairs with their errors)
     input:
-        all_pair_outputs("evaluate-nssm"),
+        all_our_outputs(),
         all_baseline_outputs(),
     output:
         table=RES + "/bench/batch-" + config["run"].replace(",", "+") + ".md",

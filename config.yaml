@@ -43,6 +43,7 @@ intake:
   degenerate_area_tolerance: 1.0e-14
   close_holes_max_edges: 0
   keep_largest_component: false
+  split_non_manifold_vertices: true
   fix_orientation: true
   up_axis: "+Y"
 

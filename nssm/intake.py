@@ -131,6 +131,8 @@ def intake_mesh(V, F, path, params: dict) -> IntakeResult:
     _drop_degenerate_faces(work, area_tolerance)
     _drop_duplicate_faces(work)
     _remove_unreferenced(work, "vertices left unused by dropped faces")
+    if params.get("split_non_manifold_vertices", True):
+        _split_non_manifold_vertices(work)  # before the component check: a split can part two sheets
     _components(work, path, params["keep_largest_component"])
     _check_manifold(work, path)
     # Orientation first: hole filling orients new faces from their neighbours.
@@ -356,6 +358,47 @@ def _components(work: _Work, path, keep_largest: bool) -> None:
         f"kept the largest of {n_comp} components ({comp_area[largest] / comp_area.sum():.1%} of the area), "
         f"dropped {int((~keep).sum())} faces",
     )
+
+
+def _split_non_manifold_vertices(work: _Work) -> None:
+    """Give every extra fan of a non-manifold vertex its own copy of the vertex (as MeshLab's
+    meshing_repair_non_manifold_vertices does): two sheets that touch at a point become two. The
+    copies keep the input vertex as their origin; the input vertex maps to the first copy. Genus and
+    closedness are checked afterwards as for any mesh (SHREC'19 scans 29 and 34 touch themselves at
+    the vertex of a doubly-oriented triangle: split, they are closed genus-0 surfaces)."""
+    bad = topology.non_manifold_vertices(len(work.V), work.F)
+    if not len(bad):
+        return
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    F = work.F.copy()
+    new_vertices, new_origin = [], []
+    n = len(work.V)
+    for v in bad:
+        faces = np.flatnonzero((F == v).any(axis=1))
+        # faces of v's umbrella are linked when they share a spoke edge (v, w)
+        spokes = {}
+        for k, f in enumerate(faces):
+            for w in F[f]:
+                if w != v:
+                    spokes.setdefault(int(w), []).append(k)
+        a = [ks[i] for ks in spokes.values() for i in range(len(ks) - 1)]
+        b = [ks[i + 1] for ks in spokes.values() for i in range(len(ks) - 1)]
+        graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(len(faces), len(faces)))
+        n_fans, labels = connected_components(graph, directed=False)
+        for fan in range(1, n_fans):
+            copy = n + len(new_vertices)
+            rows = faces[labels == fan]
+            F[rows] = np.where(F[rows] == v, copy, F[rows])
+            new_vertices.append(work.V[v])
+            new_origin.append(work.vertex_origin[v])
+    work.V = np.vstack([work.V, np.asarray(new_vertices)])
+    work.F = F
+    work.vertex_origin = np.concatenate([work.vertex_origin, np.asarray(new_origin, dtype=np.int64)])
+    work.record("split_non_manifold_vertices", len(new_vertices),
+                f"split {len(bad)} non-manifold vertices (first: input vertex {int(work.vertex_origin[bad[0]])}) into "
+                f"{len(bad) + len(new_vertices)} copies, one per fan of faces around it")
 
 
 def _check_manifold(work: _Work, path) -> None:

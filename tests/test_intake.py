@@ -73,6 +73,19 @@ def test_bundled_datasets_stand_upright_after_intake(shared_data):
         assert np.argmax(np.ptp(r.vertices, axis=0)) == 1, (name, shape)
 
 
+def test_a_sphere_pinched_at_a_vertex_is_split_back_into_a_sphere():
+    V, F = icosphere(2)
+    i, j = 0, int(np.argmin(V @ V[0]))  # antipodal vertices: no face has both
+    F = np.where(F == j, i, F)  # glue j onto i: two sheets now touch at vertex i
+    r = intake(V, F)  # j is left unused and removed
+    assert [x["repair"] for x in r.repairs] == ["unreferenced_vertices", "split_non_manifold_vertices"] or \
+        "split_non_manifold_vertices" in [x["repair"] for x in r.repairs]
+    assert r.report["genus"] == 0 and r.report["n_boundary_edges"] == 0 and len(r.vertices) == len(V)
+    assert np.sum(r.input_vertex_index == i) == 2  # both copies come from the glued vertex
+    with pytest.raises(InputMeshError, match="non-manifold vertices"):
+        intake(V, F, split_non_manifold_vertices=False)
+
+
 def test_genus_one_is_refused_with_genus():
     V, F = torus()
     with pytest.raises(InputMeshError, match="genus 1"):
@@ -135,10 +148,13 @@ def test_non_manifold_vertex_is_refused_in_input_numbering():
     V = np.vstack([V1, V2[1:]])
     F = np.vstack([F1, remap[F1][:, [0, 2, 1]]])
     with pytest.raises(InputMeshError, match="1 non-manifold vertices \\(first: input vertex 0\\)"):
-        intake(V, F)
+        intake(V, F, split_non_manifold_vertices=False)
     # two unused vertices first: intake removes them, so its own numbering is the file's minus 2
     with pytest.raises(InputMeshError, match="1 non-manifold vertices \\(first: input vertex 2\\)"):
-        intake(np.vstack([[[9.0, 9, 9], [8.0, 8, 8]], V]), F + 2)
+        intake(np.vstack([[[9.0, 9, 9], [8.0, 8, 8]], V]), F + 2, split_non_manifold_vertices=False)
+    # split (the default), the two spheres come apart: two components, refused as such
+    with pytest.raises(InputMeshError, match="component"):
+        intake(V, F)
 
 
 def test_non_manifold_edge_is_named_in_input_numbering():

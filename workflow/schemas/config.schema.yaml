@@ -107,6 +107,12 @@ properties:
         type: boolean
         default: false
         description: Keep only the largest connected component (recorded) instead of refusing a mesh with several.
+      split_non_manifold_vertices:
+        type: boolean
+        default: true
+        description: >
+          Give each fan of faces around a non-manifold vertex (sheets touching at a point) its own copy of the
+          vertex (recorded) instead of refusing the mesh; genus and holes are checked afterwards as always.
       fix_orientation:
         type: boolean
         default: true

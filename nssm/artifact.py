@@ -9,6 +9,9 @@ Reading: :func:`read_artifact` checks that the file is HDF5, complete, written b
 stage, with the current layout version, and that every required dataset of that stage's layout
 (:mod:`nssm.layouts`) is present with the documented dtype and rank. Anything else raises
 :class:`ArtifactError` with the path and the fix (usually: rerun the stage).
+
+Cleaning: a writer killed before its rename leaves its temporary behind;
+:func:`remove_stale_temporaries` deletes those of dead writers (the workflow calls it when it starts).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import resource
 import socket
 import sys
@@ -224,6 +228,52 @@ def damage(path) -> str | None:
     except OSError as exc:
         return f"truncated or corrupt ({exc})"
     return None
+
+
+# What a killed writer leaves: the atomic writers' hidden ``.<name>.tmp-<pid>`` (artifacts, figures,
+# meshes, pages) and torch.save's ``<name>.tmp<pid>`` of the training checkpoints (overfit, distill-map).
+_TEMPORARY = re.compile(r"^(?:\..+\.tmp-|.+\.checkpoint\.tmp)(\d+)$")
+STALE_TEMPORARY_AGE_S = 600.0
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's
+        return True
+    return True
+
+
+def remove_stale_temporaries(folder, min_age_s: float = STALE_TEMPORARY_AGE_S, now: float | None = None) -> list[Path]:
+    """Delete the temporaries killed writers left under ``folder``; returns the paths removed.
+
+    A temporary is stale when the process named by the PID in its name does not exist on this host
+    and the file has not been modified for ``min_age_s`` seconds. The age guard is for a folder shared
+    between hosts (a cluster's): the PID of a writer on another node means nothing here, but a live
+    writer renames its temporary within seconds of its last write, so an old one is dead wherever it
+    was written. Temporaries of live PIDs are kept (a running stage is writing them).
+    """
+    folder = Path(folder)
+    now = time.time() if now is None else now
+    removed = []
+    for dirpath, _, filenames in os.walk(folder):
+        for name in filenames:
+            match = _TEMPORARY.match(name)
+            if not match or _pid_alive(int(match.group(1))):
+                continue
+            path = Path(dirpath) / name
+            try:
+                if now - path.stat().st_mtime < min_age_s:
+                    continue
+                path.unlink()
+            except OSError:  # gone meanwhile, or not ours to delete
+                continue
+            removed.append(path)
+    return removed
 
 
 def _layout(stage: str, path: Path) -> Layout:

@@ -137,7 +137,8 @@ def markdown(rows: list[dict], table: dict) -> str:
         f"{MEM_MIN_MB}), wall time = {TIME_HEADROOM:g}x the slowest job, in minutes (at least {TIME_MIN_MINUTES});",
         "`--suggest` prints them. Memory and wall time grow with the attempt (x2 on the first retry, see",
         "`retries` in the SLURM profile), so a job killed for memory or time on a larger mesh is resubmitted",
-        "with more. Threads: what the stage can use (`cores used` = CPU s / wall s of the busiest job).",
+        "with more; a stage that refused its input (exit 2) or is not implemented (exit 3) is not resubmitted",
+        "(nssm/retry.py). Threads: what the stage can use (`cores used` = CPU s / wall s of the busiest job).",
         "",
         "| rule | jobs | datasets | wall s median | wall s max | CPU s max | cores used | peak RSS MB |"
         " threads | mem_mb | runtime min | mem headroom |",

@@ -142,6 +142,40 @@ def test_sigkill_during_write_leaves_nothing_that_reads_as_complete(tmp_path):
     assert leftovers, "the temporary file should be what the killed process left"
     with pytest.raises(ArtifactError):
         read_artifact(leftovers[0], "intake")
+    assert artifact.remove_stale_temporaries(tmp_path, min_age_s=0) == leftovers  # what the workflow cleans
+
+
+def test_stale_temporaries_of_dead_writers_are_removed_and_live_ones_kept(tmp_path):
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()  # its PID names no process any more
+    live = os.getpid()
+    shape = tmp_path / "toy" / "shapes" / "s1"
+    shape.mkdir(parents=True)
+    write(shape / "intake.h5")
+    files = {
+        f".intake.h5.tmp-{dead.pid}": "removed",  # an artifact writer killed before its rename
+        f"distill-map.h5.checkpoint.tmp{dead.pid}": "removed",  # torch.save of a checkpoint, killed
+        f".transfer.png.tmp-{dead.pid}": "removed",
+        f".render-views.h5.tmp-{live}": "kept",  # its writer is alive
+        f"overfit-fB.h5.checkpoint.tmp{live}": "kept",
+        f".fresh.h5.tmp-{dead.pid}": "kept (too recent)",  # may be a live writer on another host
+        "notes.tmp-1.txt": "kept (not a temporary)",
+        f"intake.h5.tmp{dead.pid}": "kept (not a temporary)",
+        ".intake.h5.tmp-abc": "kept (not a temporary)",
+    }
+    old = time.time() - 3600
+    for name, fate in files.items():
+        path = shape / name
+        path.write_bytes(b"partial")
+        if "recent" not in fate:
+            os.utime(path, (old, old))
+    removed = artifact.remove_stale_temporaries(tmp_path)
+    assert sorted(p.name for p in removed) == sorted(n for n, fate in files.items() if fate == "removed")
+    left = {p.name for p in shape.iterdir()}
+    assert left == {"intake.h5"} | {n for n, fate in files.items() if fate != "removed"}
+    read_artifact(shape / "intake.h5", "intake")
+    assert artifact.remove_stale_temporaries(tmp_path) == []
+    assert artifact.remove_stale_temporaries(tmp_path / "absent") == []
 
 
 def test_docs_table_matches_layouts():

@@ -1,9 +1,11 @@
 """The Snakemake DAG: job lists, schema rejection, the rerun rules, and a smoke run on the toy pair."""
 
+import os
 import re
 import subprocess
 import sys
 import textwrap
+import time
 
 import numpy as np
 import pytest
@@ -180,6 +182,42 @@ def test_library_change_reruns_the_stages_that_import_it(fake_workflow):
     finally:
         meshio.write_text(original)
     assert planned_jobs("demo", cwd=fake_workflow) == NOTHING
+
+
+def test_stale_temporaries_are_removed_when_the_workflow_starts(fake_workflow):
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    pair = fake_workflow / "results/toy/pairs/s1/s2"
+    stale, live = pair / f".distill-map.h5.tmp-{dead.pid}", pair / f".align.h5.tmp-{os.getpid()}"
+    for path in (stale, live):
+        path.write_bytes(b"what a killed writer leaves")
+        os.utime(path, (time.time() - 3600,) * 2)
+    try:
+        out = snakemake("-n", "demo", cwd=fake_workflow)
+        assert "removed 1 stale temporary file(s) left by killed stages under results/" in out.stderr
+        assert not stale.exists() and live.exists()
+        assert "stale temporary" not in snakemake("-n", "demo", cwd=fake_workflow).stderr  # said once, when there were some
+    finally:
+        live.unlink(missing_ok=True)
+
+
+def test_a_refused_mesh_is_not_retried(tmp_path):
+    """`retries` (the SLURM profile's) resubmits what a retry can fix, not a stage's refusal (exit 2)."""
+    copy_workflow(tmp_path, lambda name: FAKE_STAGE.format(extra_import="", figures=FIGURE_FILES))
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    write_off(meshes / "s1.off", *icosphere(1))
+    (meshes / "pairs.txt").write_text("s1\tgone\n")
+    config = yaml.safe_load((REPO / "config.yaml").read_text())
+    config["datasets"] = {"toy": {"adapter": "toy", "root": "meshes", "pairs": "meshes/pairs.txt"}}
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(config))
+    out = snakemake("--retries", "1", "--keep-going", "results/toy/shapes/s1/intake.h5",
+                    "results/toy/shapes/gone/intake.h5", cwd=tmp_path, check=False)
+    text = out.stdout + out.stderr
+    assert out.returncode != 0 and (tmp_path / "results/toy/shapes/s1/intake.h5").exists()
+    assert "not retrying intake (dataset=toy, shape=gone): a retry cannot fix this failure" in text, text[-3000:]
+    assert "error: stage intake failed:" in text and "gone.off" in text
+    assert "Trying to restart job" not in text
 
 
 def implemented(stage: str) -> bool:

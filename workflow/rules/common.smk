@@ -2,6 +2,7 @@
 # constraints, input functions and target lists. The rules themselves stay declarative.
 
 import sys
+import time
 from pathlib import Path
 
 REPO = Path(workflow.main_snakefile).resolve().parent
@@ -9,14 +10,16 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from snakemake.exceptions import WorkflowError
+from snakemake.jobs import Job as _SnakemakeJob
 
-from nssm.artifact import damage
+from nssm.artifact import damage, remove_stale_temporaries
 from nssm.baseline_bim import bim_maps_path, dataset_baselines, stored_result_baselines
 from nssm.config import run_datasets, stage_params, to_flags, validate_config
 from nssm.datasets import adapter, read_pairs
 from nssm.errors import NssmError
 from nssm.provenance import code_fingerprint
 from nssm.resources import load_table, rule_resources
+from nssm import retry
 
 try:
     _resolved = validate_config(dict(config))
@@ -44,12 +47,24 @@ except NssmError as _exc:
     raise WorkflowError(str(_exc))
 
 
+# Retries (the SLURM profile's `retries: 1`) only for failures a retry can fix. Snakemake 9.27 has no
+# per-exit-code retry, so the job's stage log decides: a stage that refused its input (exit 2, "error:
+# stage X failed: ...") or is not implemented (exit 3) is not resubmitted, with a line saying so;
+# a job killed for memory or time, a lost node or a traceback is retried with more (resources_of).
+# nssm/retry.py says why this is not done from resources_of. A log older than this run (less 30 s
+# of clock skew between hosts) is an earlier run's and does not count.
+if not retry.install(_SnakemakeJob, time.time() - 30):
+    print("warning: this Snakemake cannot be told which failures not to retry: every failed job is retried",
+          file=sys.stderr)
+
+
 def threads_of(rule):
     return rule_resources(RESOURCES, config, rule)["threads"]
 
 
 def resources_of(rule):
-    """mem_mb and runtime (minutes) of a rule for its dataset, times the attempt (a retry gets more)."""
+    """mem_mb and runtime (minutes) of a rule for its dataset, times the attempt (a retry gets more;
+    permanent failures are not retried, see retry.install above)."""
 
     def get(key):
         def value(wildcards, attempt):
@@ -109,6 +124,20 @@ def _quarantine_damaged_artifacts():
 
 
 _quarantine_damaged_artifacts()
+
+
+def _remove_stale_temporaries():
+    """Delete the hidden `.X.h5.tmp-PID` files and `X.checkpoint.tmpPID` files that killed stages left
+    under the results folder (their writer's PID is gone from this host and they are older than 10
+    minutes: nssm.artifact.remove_stale_temporaries). Main process only, like the quarantine above."""
+    if not workflow.is_main_process or not Path(RES).is_dir():
+        return
+    removed = remove_stale_temporaries(RES)
+    if removed:
+        print(f"removed {len(removed)} stale temporary file(s) left by killed stages under {RES}/", file=sys.stderr)
+
+
+_remove_stale_temporaries()
 
 
 wildcard_constraints:

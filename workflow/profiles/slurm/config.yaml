@@ -8,6 +8,14 @@
 # docs/resources.md); memory and time double on the retry below. Stages pass the rule's threads on to
 # torch / onnxruntime / BLAS / libigl (--threads).
 #
+# Retries are for failures a retry can fix: a job killed for memory or time, a lost node, a crash.
+# A stage that refused its input (exit 2: "error: stage X failed: ..." in its log, e.g. a genus-3 or
+# missing mesh) or is not implemented (exit 3) is not resubmitted; Snakemake prints "not retrying
+# <rule> (<wildcards>): a retry cannot fix this failure (<the stage's line>)". Snakemake has no
+# per-exit-code retry; the workflow reads the stage's log instead (nssm/retry.py, installed in
+# workflow/rules/common.smk). Stale temporaries of killed stages (.X.h5.tmp-PID, X.checkpoint.tmpPID)
+# are removed when the workflow starts.
+#
 # Logs: each stage's own log stays in results/<dataset>/logs/...; SLURM's log of a job is
 # .snakemake/slurm_logs/rule_<rule>/<wildcards>/<slurm job id>.log (kept for failed jobs, deleted
 # for successful ones unless --slurm-keep-successful-logs); Snakemake's log is .snakemake/log/.
@@ -19,7 +27,8 @@ executor: slurm
 jobs: 100                 # jobs queued or running at once
 keep-going: true          # a failed pair does not stop the others; the report lists it with its error
 rerun-incomplete: true
-retries: 1                # resubmit a failed job once, with 2x memory and wall time (resources_of)
+retries: 1                # resubmit a failed job once, with 2x memory and wall time (resources_of),
+                          # unless its stage refused its input or is not implemented (see above)
 latency-wait: 60          # seconds to wait for outputs to appear on a shared filesystem
 printshellcmds: true
 

@@ -2,6 +2,7 @@
 
 import os
 import re
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -181,6 +182,40 @@ def test_library_change_reruns_the_stages_that_import_it(fake_workflow):
         assert jobs["intake"] == 2 and PER_PAIR - BASELINES <= set(jobs)
     finally:
         meshio.write_text(original)
+    assert planned_jobs("demo", cwd=fake_workflow) == NOTHING
+
+
+def test_a_changed_mesh_or_root_reruns_intake(fake_workflow):
+    meshes = fake_workflow / "meshes"
+    mesh = meshes / "s1.off"
+    original, st = mesh.read_bytes(), mesh.stat()
+    assert st.st_mtime < (fake_workflow / "results/toy/shapes/s1/intake.h5").stat().st_mtime
+    # another mesh under the same name, older than intake.h5 (a restore, `cp -p`): mtime alone misses it
+    write_off(mesh, *icosphere(2))
+    os.utime(mesh, ns=(st.st_atime_ns, st.st_mtime_ns))
+    try:
+        jobs = planned_jobs("demo", cwd=fake_workflow)
+        assert jobs["intake"] == 1 and PER_PAIR - BASELINES <= set(jobs)
+    finally:
+        mesh.write_bytes(original)
+        os.utime(mesh, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert planned_jobs("demo", cwd=fake_workflow) == NOTHING
+
+    def with_root(root):
+        return ["--config", f"datasets={{toy: {{adapter: toy, root: {root}, pairs: meshes/pairs.txt}}}}"]
+
+    copy = fake_workflow / "meshes_copy"  # the same files, times kept, in another folder
+    shutil.copytree(meshes, copy)
+    empty = fake_workflow / "meshes_empty"  # a root without the meshes
+    empty.mkdir()
+    try:
+        assert planned_jobs("demo", *with_root("meshes_copy"), cwd=fake_workflow)["intake"] == 2
+        out = snakemake("-n", "-p", "demo", *with_root("meshes_empty"), cwd=fake_workflow)
+        assert out.stdout.count("\nrule intake:") == 2  # planned, not "Nothing to be done": each fails naming its path
+        assert f"--mesh {empty / 's1.off'} " in out.stdout and f"--mesh {empty / 's2.off'} " in out.stdout
+    finally:
+        shutil.rmtree(copy)
+        empty.rmdir()
     assert planned_jobs("demo", cwd=fake_workflow) == NOTHING
 
 

@@ -12,7 +12,7 @@ if str(REPO) not in sys.path:
 from snakemake.exceptions import WorkflowError
 from snakemake.jobs import Job as _SnakemakeJob
 
-from nssm.artifact import damage, remove_stale_temporaries
+from nssm.artifact import damage, file_sha256, remove_stale_temporaries
 from nssm.baseline_bim import bim_maps_path, dataset_baselines, stored_result_baselines
 from nssm.config import run_datasets, stage_params, to_flags, validate_config
 from nssm.datasets import adapter, read_pairs
@@ -176,6 +176,26 @@ def get_mesh(wildcards):
     fails for that shape alone, naming the path in its log, instead of Snakemake refusing the batch."""
     path = mesh_path(wildcards)
     return path if Path(path).exists() else []
+
+
+_MESH_SHA256 = {}
+
+
+def mesh_checksum(wildcards):
+    """The mesh file's sha256, a param of intake beside its path (params.mesh): Snakemake reruns a job
+    when a param changes, so a different file under the same name reruns intake even when it is older
+    than intake.h5 (a restore, `cp -p`, another root's copy), which the mtime trigger misses; a changed
+    root changes the path. "missing" without a file: intake still runs and fails naming the path.
+    Hashed once per file and process (cached by path, size and mtime): FAUST_r's 50 meshes (23 MB) in 0.1 s."""
+    path = mesh_path(wildcards)
+    try:
+        st = Path(path).stat()
+    except OSError:
+        return "missing"
+    key = (path, st.st_size, st.st_mtime_ns)
+    if key not in _MESH_SHA256:
+        _MESH_SHA256[key] = file_sha256(path)
+    return _MESH_SHA256[key]
 
 
 def shape_file(stage, which):

@@ -5,6 +5,7 @@ rule intake:
         artifact=SHAPE_DIR + "/intake.h5",
     params:
         mesh=mesh_path,
+        mesh_sha256=mesh_checksum,  # a changed file or root reruns intake, whatever its mtime
         flags=flags("intake"),
         code=code("intake"),
         script=stage_script("intake"),

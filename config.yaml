@@ -11,6 +11,12 @@ datasets:
     adapter: toy
     root: data/toy
     pairs: data/toy/pairs.txt
+  mine:
+    # One's own meshes, no ground truth: `snakemake --cores 2 maps --config run=mine` exports the map of
+    # every pair of mesh files the list names (relative to root; .off/.obj/.ply/.stl).
+    adapter: files
+    root: data/toy
+    pairs: data/toy/files_pairs.txt
   faust_r:
     adapter: faust_r
     root: ../shared/data/faust_r
@@ -143,6 +149,7 @@ refine_map:
   lr: 1.0e-3
   n_matches: 512
   weight_smooth: 0.1
+  fourier_octaves: 4
   outlier_every: 0
   outlier_fraction: 0.0
   seed: 0

@@ -194,11 +194,16 @@ def orbifold_images(q: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class MapNetConfig:
-    """Residual MLP ``2 -> width -> n_blocks x (two width linears) -> 2`` plus identity skip."""
+    """Residual MLP ``2 -> width -> n_blocks x (two width linears) -> 2`` plus identity skip.
+
+    ``fourier_octaves`` > 0 feeds ``[p, sin(2^k pi p), cos(2^k pi p)]`` for k < octaves to the first
+    layer instead of ``p`` alone: a plain MLP is biased towards smooth functions and could not follow
+    accurate matches into the small, strongly compressed regions of a layout (refine-map)."""
 
     width: int = 128
     n_blocks: int = 4
     activation: str = "softplus"
+    fourier_octaves: int = 0
 
 
 _ACTIVATION_GRAD = {
@@ -216,7 +221,9 @@ class MapNet(nn.Module):
         self.config = config
         w = config.width
         act = {"softplus": nn.Softplus, "relu": nn.ReLU, "silu": nn.SiLU}[config.activation]
-        self.inp = nn.Linear(2, w)
+        self.inp = nn.Linear(2 + 4 * config.fourier_octaves, w)
+        self.register_buffer("freqs", math.pi * 2.0 ** torch.arange(config.fourier_octaves, dtype=torch.float32),
+                             persistent=False)
         self.blocks = nn.ModuleList(
             nn.Sequential(nn.Linear(w, w), act(), nn.Linear(w, w)) for _ in range(config.n_blocks)
         )
@@ -225,8 +232,31 @@ class MapNet(nn.Module):
         nn.init.zeros_(self.out.weight)
         nn.init.zeros_(self.out.bias)
 
+    def encode(self, p: torch.Tensor) -> torch.Tensor:
+        if not self.config.fourier_octaves:
+            return p
+        fp = (p[..., :, None] * self.freqs.to(p.dtype)).flatten(-2)  # (N, 2K): u octaves, then v octaves
+        return torch.cat([p, torch.sin(fp), torch.cos(fp)], dim=-1)
+
+    def _encoding_tangents(self, p: torch.Tensor) -> torch.Tensor:
+        """``(2, N, 2 + 4K)``: d encode(p) / du and / dv."""
+        n, k = len(p), self.config.fourier_octaves
+        eye = torch.eye(2, dtype=p.dtype, device=p.device)
+        d_p = eye[:, None, :].expand(2, n, 2)
+        if not k:
+            return d_p
+        f = self.freqs.to(p.dtype)
+        fp = p[:, :, None] * f  # (N, 2, K)
+        out = []
+        for j in range(2):
+            mask = eye[j][None, :, None]  # only coordinate j's octaves depend on p_j
+            d_sin = (f * torch.cos(fp) * mask).flatten(1)
+            d_cos = (-f * torch.sin(fp) * mask).flatten(1)
+            out.append(torch.cat([d_p[j], d_sin, d_cos], dim=1))
+        return torch.stack(out)
+
     def forward(self, p: torch.Tensor) -> torch.Tensor:
-        y = self.act(self.inp(p))
+        y = self.act(self.inp(self.encode(p)))
         for blk in self.blocks:
             y = self.act(y + blk(y))
         return p + self.out(y)
@@ -239,8 +269,8 @@ class MapNet(nn.Module):
         def lin(layer, y, t):  # t: (2,N,W) tangents d/du, d/dv
             return layer(y), t @ layer.weight.T
 
-        z = self.inp(p)
-        t = self.inp.weight.T[:, None, :].expand(2, len(p), -1)
+        z = self.inp(self.encode(p))
+        t = self._encoding_tangents(p) @ self.inp.weight.T
         y, t = self.act(z), dact(z) * t
         for blk in self.blocks:
             l1, a, l2 = blk
@@ -471,6 +501,13 @@ def distill(
     p2d, q3d = torch.as_tensor(p2d_np, dtype=dtype), torch.as_tensor(q3d_np, dtype=dtype)
     corners = torch.tensor(CORNERS, dtype=dtype)
 
+    # what a checkpoint must agree on besides the settings: the start (identity or which warm-start
+    # weights) and the matches themselves, so a resumed run never continues another run's optimisation
+    import hashlib
+
+    start_id = ("identity" if initial_weights is None
+                else hashlib.sha256(np.ascontiguousarray(initial_weights, dtype=np.float32).tobytes()).hexdigest()[:16])
+    matches_sha = hashlib.sha256(np.ascontiguousarray(p2d_np).tobytes() + np.ascontiguousarray(q3d_np).tobytes()).hexdigest()[:16]
     torch.manual_seed(seed)
     model = MapNet(model_config)
     if initial_weights is not None:
@@ -496,6 +533,8 @@ def distill(
             and ck["model_config"] == dataclasses.asdict(model_config)
             and ck["n_matches"] == len(p2d)
             and ck.get("surface", "pl") == surface_kind
+            and ck.get("start", "identity") == start_id
+            and ck.get("matches_sha", "") in ("", matches_sha)
         )
         if not same:
             raise DistillError(
@@ -524,6 +563,8 @@ def distill(
             "params": dataclasses.asdict(params),
             "n_matches": int(len(p2d)),
             "surface": surface_kind,
+            "start": start_id,
+            "matches_sha": matches_sha,
             "losses": {k: torch.tensor(v, dtype=torch.float64) for k, v in curves.items()},
         }
 

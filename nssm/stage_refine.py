@@ -9,6 +9,7 @@ says so in the artifact (``refined`` false) and the log.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 from pathlib import Path
@@ -92,10 +93,15 @@ def run_refine_map(intake_a_path, intake_b_path, cut_a_path, cut_b_path, distill
             outlier_every=params["outlier_every"], outlier_fraction=params["outlier_fraction"],
             checkpoint_every=dparams["checkpoint_every"],
         )
-        config = MapNetConfig(**json.loads(d.attrs["h_config_json"]))
+        octaves = params["fourier_octaves"]
+        if octaves:  # a fresh h with Fourier input features: no warm start (another architecture)
+            config, start = MapNetConfig(fourier_octaves=octaves), None
+            dp = dataclasses.replace(dp, warmup=dparams["warmup"])
+        else:
+            config, start = MapNetConfig(**json.loads(d.attrs["h_config_json"])), d["h_weights"]
         checkpoint = Path(out_path).with_name(Path(out_path).name + ".checkpoint")
         result = distill(cut_a, cut_b, matches, dp, seed=params["seed"], checkpoint_path=checkpoint,
-                         model_config=config, surfaces=surfaces, initial_weights=d["h_weights"])
+                         model_config=config, surfaces=surfaces, initial_weights=start)
         n_a = int(art_a["vertex_origin"].max()) + 1
         n_b = int(art_b["vertex_origin"].max()) + 1
         maps = extract_maps(result.model, cut_a, cut_b, n_a, n_b)
@@ -114,7 +120,7 @@ def run_refine_map(intake_a_path, intake_b_path, cut_a_path, cut_b_path, distill
         attrs.update(stats, iterations=0, train_seconds=0.0, n_refined_matches=0)
         checkpoint = None
     attrs["refined"] = refined
-    attrs["h_config_json"] = d.attrs["h_config_json"]
+    attrs["h_config_json"] = json.dumps(result.model_config.__dict__) if refined else d.attrs["h_config_json"]
     write_artifact(out_path, "refine-map", arrays, params=params, seed=params["seed"], inputs=inputs, attrs=attrs,
                    code_fingerprint=code_fingerprint, clock=clock)
     if checkpoint is not None:

@@ -16,6 +16,7 @@ from nssm.distill import (
     DistillNaNError,
     DistillParams,
     MapNet,
+    MapNetConfig,
     Matches,
     cone_loss,
     distill,
@@ -141,15 +142,25 @@ def test_mapnet_starts_as_identity():
         h.config.width = 3
 
 
-def test_analytic_jacobian_matches_autodiff():
+@pytest.mark.parametrize("octaves", [0, 4])
+def test_analytic_jacobian_matches_autodiff(octaves):
     torch.manual_seed(1)
-    h = MapNet()
+    h = MapNet(MapNetConfig(fourier_octaves=octaves))
     for p in h.parameters():
         torch.nn.init.normal_(p, std=0.05)
     x = torch.rand(32, 2) * 2 - 1
     J = map_jacobian(h, x, "analytic")
     assert torch.allclose(J, map_jacobian(h, x, "jacrev"), atol=1e-5)
-    assert torch.allclose(J, map_jacobian(h, x, "fd"), atol=5e-3)
+    assert torch.allclose(J, map_jacobian(h, x, "fd"), atol=5e-3 * (1 + 2 ** octaves))
+
+
+def test_fourier_mapnet_starts_as_identity_and_sees_its_octaves():
+    h = MapNet(MapNetConfig(fourier_octaves=3))
+    x = torch.rand(16, 2) * 2 - 1
+    assert torch.equal(h(x), x) and h.inp.in_features == 2 + 4 * 3
+    enc = h.encode(x)
+    assert torch.allclose(enc[:, 2 + 2], torch.sin(4 * math.pi * x[:, 0]))  # u's third octave
+    assert torch.allclose(enc[:, 2 + 6 + 3], torch.cos(math.pi * x[:, 1]))  # v's first octave (cos)
 
 
 def test_losses():

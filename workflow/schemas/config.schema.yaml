@@ -14,7 +14,7 @@ definitions:
     properties:
       adapter:
         type: string
-        enum: [toy, faust_r, shrec07, shrec19, tosca_noniso]
+        enum: [toy, faust_r, shrec07, shrec19, tosca_noniso, files]
         description: Which dataset layout the files follow (mesh file names and ground-truth format).
       root:
         type: string
@@ -635,6 +635,15 @@ properties:
         minimum: 0
         default: 0.1
         description: Weight of the Jacobian smoothness term (as distill_map's; 0.01 gave 0.0285 against 0.0271).
+      fourier_octaves:
+        type: integer
+        minimum: 0
+        default: 4
+        description: >
+          0: distil h again from distill-map's weights (same network). k > 0: a fresh h whose first layer sees
+          [p, sin(2^i pi p), cos(2^i pi p)], i < k, trained from the identity: a plain MLP is too smooth to
+          follow accurate matches into the compressed parts of a layout. FAUST tr_reg_001 -> tr_reg_004 (a
+          tuning pair): Acc 0.048 warm-started, 0.030 with 4 octaves (ZoomOut's vertex map: 0.026).
       outlier_every:
         type: integer
         minimum: 0

@@ -15,6 +15,7 @@ import numpy as np
 
 from . import groundtruth as gt
 from . import metrics
+from .datasets import ADAPTERS
 from .datasets import adapter as get_adapter
 from .errors import DatasetError
 
@@ -52,6 +53,9 @@ def load_ground_truth(adapter_name: str, root, src: str, tgt: str, intake_a, int
         x = np.arange(n_a)
         # The dense ground truth is a surface point; evaluate against its nearest face corner.
         y = F_b_input[face, np.argmax(bary, axis=1)]
+    elif adapter_name in ADAPTERS and not get_adapter(adapter_name).has_ground_truth:
+        raise DatasetError(f"{root}: adapter '{adapter_name}' has no ground truth, so {src} -> {tgt} cannot be "
+                           "evaluated -- `snakemake maps` exports its map (pairs/<src>/<tgt>/export/)")
     else:
         raise DatasetError(f"no ground truth loader for adapter '{adapter_name}'")
     to_a, to_b = intake_a["vertex_from_input"], intake_b["vertex_from_input"]

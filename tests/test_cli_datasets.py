@@ -80,4 +80,4 @@ def test_adapters_find_every_file_of_the_dev_data(shared_data, name, pairs, coun
             assert adapter(name).mesh_path(root, shape).is_file(), (name, shape)
         for gt in adapter(name).ground_truth_paths(root, src, tgt):
             assert gt.is_file(), (name, gt)
-    assert set(ADAPTERS) == {"toy", "faust_r", "shrec07", "shrec19", "tosca_noniso"}
+    assert set(ADAPTERS) == {"toy", "faust_r", "shrec07", "shrec19", "tosca_noniso", "files"}  # files: no data set

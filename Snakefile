@@ -4,7 +4,9 @@
 # bundled toy pair: ours, its figures, a static page results/bench/demo.html and a console summary),
 # bench (all, then the results table), baselines (only the baselines' evaluations), matches (fuzzy
 # matches only), layouts (cones and cut+SLIM layouts only), intake_all, report (all, then one static
-# HTML page per run: results/bench/<run>.html).
+# HTML page per run: results/bench/<run>.html), maps (every pair's final map exported in the input
+# files' own numbering: results/<dataset>/pairs/<src>/<tgt>/export/; `all` builds them too for the
+# datasets without ground truth, adapter files: one's own meshes).
 
 configfile: "config.yaml"
 
@@ -15,6 +17,7 @@ include: "workflow/rules/views.smk"
 include: "workflow/rules/parameterisation.smk"
 include: "workflow/rules/maps.smk"
 include: "workflow/rules/evaluation.smk"
+include: "workflow/rules/export.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/report.smk"
 
@@ -30,6 +33,7 @@ rule all:
     input:
         all_our_outputs(),
         all_baseline_outputs(),
+        unevaluated_export_outputs(),
     default_target: True
 
 
@@ -89,14 +93,18 @@ rule bench:
         script=str(REPO / "scripts" / "bench_table.py"),
         sets=[(name, str(_repo_path(config["datasets"][name]["pairs"])), config["datasets"][name]["limit"],
                " ".join(report_methods(name)), config["datasets"][name]["adapter"], str(dataset_root(name)))
-              for name in run_datasets(config)],
+              for name in run_datasets(config) if has_ground_truth(name)],  # nothing to score without
     run:
         for name, pairs, limit, methods, adapter_name, root in params.sets:
             shell(
                 "{PYTHON} {params.script} --results {RES} --dataset {name} --pairs {pairs} --limit {limit}"
                 " --methods {methods} --adapter {adapter_name} --root {root} --out {RES}/bench/{name}.md"
             )
-        shell("cat " + " ".join(f"{RES}/bench/{s[0]}.md" for s in params.sets) + " > {output.table}")
+        if params.sets:
+            shell("cat " + " ".join(f"{RES}/bench/{s[0]}.md" for s in params.sets) + " > {output.table}")
+        else:
+            Path(output.table).write_text("No dataset of this run has ground truth (adapter files): nothing to "
+                                          "score. `snakemake maps` exports their maps.\n")
 
 
 rule matches:
@@ -116,6 +124,12 @@ rule figures:
         all_pair_figures(),
 
 
+rule maps:
+    # One's own meshes:  snakemake --cores 2 maps --config run=mine  (config.yaml's dataset `mine`)
+    input:
+        all_export_outputs(),
+
+
 rule intake_all:
     input:
         all_shape_outputs("intake"),
@@ -124,5 +138,5 @@ rule intake_all:
 # The batches end on the same summary (a run with nothing to do prints nothing: `python scripts/summary.py`).
 onsuccess:
     _targets = set(workflow.dag_settings.targets or ()) or {"all"}
-    if workflow.is_main_process and _targets & {"all", "bench", "report"}:
+    if workflow.is_main_process and _targets & {"all", "bench", "report", "maps"}:
         print_summary(run_datasets(config), REPORT_STEM + ".html" if "report" in _targets else None)

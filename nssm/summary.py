@@ -2,7 +2,7 @@
 ``evaluate-<method>.h5`` artifacts that exist (whatever methods they are), the map each evaluation
 scored, the pair's colour-transfer figures and the HTML report.
 
-Printed by the `demo` target and after a successful batch (`all`, `bench`, `report`); by hand:
+Printed by the `demo` target and after a successful batch (`all`, `bench`, `report`, `maps`); by hand:
 ``python scripts/summary.py --results results --dataset toy``.
 """
 
@@ -14,6 +14,8 @@ from pathlib import Path
 # The figure files worth naming, in the order a user opens them (written by `snakemake figures`).
 FIGURE_FILES = ("transfer.png", "transfer_A.ply", "transfer_B.ply", "uv_A.png", "uv_B.png", "cones_cut_A.png",
                 "cones_cut_B.png")
+# The exported map's files worth naming (written by `snakemake maps`, nssm/export.py).
+EXPORT_NAMES = ("map_A_to_B.txt", "map_A_to_B.vts", "map.npz", "README.txt")
 # Above this many pairs a dataset is summarised by its means per method (the report has every row).
 MAX_PAIR_ROWS = 10
 
@@ -66,8 +68,13 @@ def dataset_lines(results_dir, dataset: str, pairs) -> list[str]:
         if not detail:
             continue
         lines.append(f"  {src} -> {tgt}")
+        export = pair_dir / "export"
+        exported = (export / "map.npz").is_file()
+        if exported:  # `snakemake maps`: the final map in the input files' numbering
+            lines.append(f"    map in the input files' numbering: {export}/ {', '.join(EXPORT_NAMES)}")
         if not rows:
-            lines.append(f"    no evaluation: {pair_failure(base, src, tgt, 'nssm')}")
+            if not exported:
+                lines.append(f"    no evaluation: {pair_failure(base, src, tgt, 'nssm')}")
             continue
         width = max(6, *(len(r["method"]) for r in rows))
         lines.append(f"    {'method':<{width}}    Acc    Bij    Inv  map")

@@ -73,3 +73,12 @@ def test_script_reads_the_pairs_of_the_config(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "creature_A -> creature_B" in out.stdout and "0.030" in out.stdout
+
+
+def test_a_pair_without_ground_truth_names_its_exported_map(tmp_path):
+    pair = tmp_path / "mine" / "pairs" / "creature_A" / "creature_B"
+    (pair / "export").mkdir(parents=True)
+    (pair / "export" / "map.npz").write_bytes(b"")
+    text = summary_text(tmp_path, {"mine": [("creature_A", "creature_B")]})
+    assert f"map in the input files' numbering: {pair / 'export'}/ map_A_to_B.txt, map_A_to_B.vts, map.npz" in text
+    assert "no evaluation" not in text

@@ -86,6 +86,17 @@ def test_refinement_can_be_switched_off(repo):
     assert "refine_map" not in jobs and jobs["evaluate"] == EVALUATIONS - 1  # nssm is distill-map's map
 
 
+def test_own_meshes_are_mapped_and_exported_never_evaluated(repo):
+    jobs = planned_jobs(*repo, "maps", "--config", "run=mine")  # config.yaml's `mine`: adapter files, no ground truth
+    assert jobs["export_map"] == 1 and jobs["maps"] == 1 and jobs["intake"] == 2 and jobs["refine_map"] == 1
+    assert "evaluate" not in jobs and not [rule for rule in jobs if rule.startswith("baseline_")]
+    # `all` exports the maps of a dataset without ground truth and evaluates the others
+    jobs = planned_jobs(*repo, "all", "--config", "run=mine,toy")
+    assert jobs["export_map"] == 1 and jobs["evaluate"] == EVALUATIONS and jobs["baseline_zoomout"] == 2
+    jobs = planned_jobs(*repo, "maps", "--config", "run=mine", "refine_map={enabled: false}")
+    assert jobs["export_map"] == 1 and "refine_map" not in jobs  # then the final map is distill-map's
+
+
 def test_neural_surface_brings_the_overfit_stages_into_the_dag(repo):
     jobs = planned_jobs(*repo, "all")  # the default: surface neural, neural_smoothness h
     assert jobs["overfit_fB"] == 1 and "overfit_fA" not in jobs  # neural_smoothness h needs f_B only

@@ -26,3 +26,4 @@ baseline_icp: {threads: 1, mem_mb: 512, runtime: 5}
 baseline_bim: {threads: 1, mem_mb: 512, runtime: 5}
 evaluate: {threads: 1, mem_mb: 512, runtime: 7}
 pair_figures: {threads: 1, mem_mb: 512, runtime: 5}
+export_map: {threads: 1, mem_mb: 512, runtime: 5}

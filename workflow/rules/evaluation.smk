@@ -39,18 +39,23 @@ def report_methods(dataset):
 
 
 def all_baseline_outputs():
-    """The baselines' evaluate artifacts of every pair of the datasets named by `run`."""
+    """The baselines' evaluate artifacts of every pair of the datasets named by `run` (none for a dataset
+    without ground truth: adapter files)."""
     return [
         path
         for name in run_datasets(config)
+        if adapter(config["datasets"][name]["adapter"]).has_ground_truth
         for method in dataset_baselines(config["datasets"][name]["adapter"], config["baselines"])
         for path in pair_outputs(name, f"evaluate-{method}")
     ]
 
 
 def all_our_outputs():
-    """Our evaluate artifacts (final map, and the map before refinement where refine-map runs)."""
-    return [path for name in run_datasets(config) for method in our_methods(name)
+    """Our evaluate artifacts (final map, and the map before refinement where refine-map runs); none for a
+    dataset without ground truth (adapter files: `all` exports its maps instead, workflow/rules/export.smk)."""
+    return [path for name in run_datasets(config)
+            if adapter(config["datasets"][name]["adapter"]).has_ground_truth
+            for method in our_methods(name)
             for path in pair_outputs(name, f"evaluate-{method}")]
 
 

@@ -69,7 +69,7 @@ rule demo:
     # No output files on purpose: it always runs (a few seconds), so every `make demo` ends on the summary
     # and a page of the current results.
     input:
-        pair_outputs("toy", "evaluate-nssm"),
+        [p for m in our_methods("toy") for p in pair_outputs("toy", f"evaluate-{m}")],
         dataset_figures("toy"),
     run:
         write_batch_report(DEMO_STEM + ".html", DEMO_STEM + ".config.yaml", demo_config())

@@ -149,7 +149,7 @@ refine_map:
   lr: 1.0e-3
   n_matches: 512
   weight_smooth: 0.1
-  fourier_octaves: 4
+  fourier_octaves: 0
   outlier_every: 0
   outlier_fraction: 0.0
   seed: 0

@@ -638,12 +638,14 @@ properties:
       fourier_octaves:
         type: integer
         minimum: 0
-        default: 4
+        default: 0
         description: >
           0: distil h again from distill-map's weights (same network). k > 0: a fresh h whose first layer sees
-          [p, sin(2^i pi p), cos(2^i pi p)], i < k, trained from the identity: a plain MLP is too smooth to
-          follow accurate matches into the compressed parts of a layout. FAUST tr_reg_001 -> tr_reg_004 (a
-          tuning pair): Acc 0.048 warm-started, 0.030 with 4 octaves (ZoomOut's vertex map: 0.026).
+          [p, sin(2^i pi p), cos(2^i pi p)], i < k, trained from the identity (a plain MLP is biased to smooth
+          maps). Measured on FAUST tuning pairs (bench/results/quality_faust_r.md, notes there): 4 octaves
+          gave Acc 0.030 against 0.048 warm-started on tr_reg_001 -> tr_reg_004 but 0.050 against 0.027 on
+          tr_reg_000 -> tr_reg_001, and 30-238 flipped triangles in the square against 1-22: the warm start
+          stays the default.
       outlier_every:
         type: integer
         minimum: 0

@@ -281,9 +281,10 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
     Every implemented stage must produce a readable artifact; the first stage that has not landed
     yet must fail loudly and leave no artifact. When every stage is implemented, the run succeeds.
     """
-    # a short distillation keeps the suite fast; `make demo` runs the default schedule
+    # distill-map's default schedule (a 200-iteration one only got level with h = identity), a short
+    # refinement; `make demo` runs the default of both
     out = snakemake(
-        *repo_workflow(tmp_path), "demo", "--keep-going", "--config", "distill_map={iterations: 200, outlier_every: 100}", "refine_map={iterations: 300}", check=False,
+        *repo_workflow(tmp_path), "demo", "--keep-going", "--config", "refine_map={iterations: 300}", check=False,
     )
     toy = tmp_path / "results" / "toy"
     chain = [(f"shapes/{shape}", stage) for stage in SHAPE_STAGES for shape in ("creature_A", "creature_B")]
@@ -319,12 +320,11 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
     if not blocked:
         evaluation = read_artifact(pair / "evaluate-nssm.h5", "evaluate")
         distilled = read_artifact(pair / "evaluate-nssm_distill.h5", "evaluate")
-        # The final map must beat h = identity (the map straight through the two layouts, Acc 0.046) by a
-        # clear margin (measured: 0.028, 0 flips). The 200 distillation iterations this test affords only
-        # get distill-map level with the identity (0.0462; the default 2000 reach 0.030): not worse is all
-        # that is asked of it here.
+        # The distilled and the final map must beat h = identity (the map straight through the two layouts,
+        # Acc 0.046) by a clear margin (distill-map's 2000 iterations: 0.030). 200 iterations only got level
+        # with it (0.0462), and a 300-iteration warm-started refinement does not move a map that far.
         untrained = identity_h_accuracy(toy, pair)
-        assert distilled.attrs["acc"] < 1.02 * untrained, (distilled.attrs["acc"], untrained)
+        assert distilled.attrs["acc"] < 0.8 * untrained, (distilled.attrs["acc"], untrained)
         assert evaluation.attrs["acc"] < 0.8 * untrained and evaluation.attrs["inv"] < 0.005, (evaluation.attrs, untrained)
         refined = read_artifact(pair / "refine-map.h5", "refine-map")
         assert refined.attrs["refined"] and refined.attrs["n_flipped"] == 0

@@ -399,6 +399,14 @@ for _side in ("A", "B"):
     )
 
 
+def loss_fields(optional: bool) -> tuple[Field, ...]:
+    """The per-iteration loss curves of a distillation (distill-map, refine-map)."""
+    terms = (("matches", "L1 match term"), ("fold", "fold / injectivity term"), ("cones", "cone term"),
+             ("seamless", "seamless boundary term"), ("smooth", "Jacobian smoothness term"),
+             ("total", "weighted total"))
+    return tuple(Field(f"loss_{name}", "float64", ("it",), doc, optional=optional) for name, doc in terms)
+
+
 _register(
     Layout(
         stage="distill-map",
@@ -410,12 +418,7 @@ _register(
             "back through A's mapped triangles. Loss curves are per iteration (unweighted terms; total weighted)."
         ),
         fields=DENSE_MAP_FIELDS + (
-            Field("loss_matches", "float64", ("it",), "L1 match term"),
-            Field("loss_fold", "float64", ("it",), "fold / injectivity term"),
-            Field("loss_cones", "float64", ("it",), "cone term"),
-            Field("loss_seamless", "float64", ("it",), "seamless boundary term"),
-            Field("loss_smooth", "float64", ("it",), "Jacobian smoothness term"),
-            Field("loss_total", "float64", ("it",), "weighted total"),
+            *loss_fields(optional=False),
             Field("remaining_matches", "bool", ("k",), "matches kept after the outlier drops"),
             Field("mapped_uv_a", "float64", ("n_cut_a", 2), "h of every cut vertex of A (before the warp)"),
             Field("h_weights", "float32", ("p",), "parameters of h, flattened in module order"),
@@ -442,12 +445,7 @@ _register(
         fields=DENSE_MAP_FIELDS + (
             Field("zoomout_vertex_ab", "int64", ("n_a",), "ZoomOut's vertex map A -> B (our map's nearest vertex if rejected)"),
             Field("zoomout_vertex_ba", "int64", ("n_b",), "ZoomOut's vertex map B -> A (likewise)"),
-            Field("loss_matches", "float64", ("it",), "L1 match term of the second distillation", optional=True),
-            Field("loss_fold", "float64", ("it",), "fold term", optional=True),
-            Field("loss_cones", "float64", ("it",), "cone term", optional=True),
-            Field("loss_seamless", "float64", ("it",), "seamless boundary term", optional=True),
-            Field("loss_smooth", "float64", ("it",), "Jacobian smoothness term", optional=True),
-            Field("loss_total", "float64", ("it",), "weighted total", optional=True),
+            *loss_fields(optional=True),  # of the second distillation; absent when nothing was refined
             Field("mapped_uv_a", "float64", ("n_cut_a", 2), "h of every cut vertex of A (before the warp)"),
             Field("h_weights", "float32", ("p",), "parameters of the final h, flattened in module order"),
         ),

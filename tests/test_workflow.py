@@ -168,7 +168,7 @@ def test_nothing_reruns_without_a_change(fake_workflow):
 def test_cut_slim_parameter_reruns_only_cut_slim_and_downstream(fake_workflow):
     jobs = planned_jobs("demo", "--config", "cut_slim={slim_max_iterations: 7}", cwd=fake_workflow)
     assert set(jobs) == DOWNSTREAM_OF_CUT
-    assert jobs["cut_slim"] == 2 and jobs["evaluate"] == 1
+    assert jobs["cut_slim"] == 2 and jobs["evaluate"] == 2  # nssm and nssm_distill
 
 
 def test_intake_parameter_reruns_everything(fake_workflow):

@@ -399,6 +399,14 @@ for _side in ("A", "B"):
     )
 
 
+# what distill-map and refine-map report of the map they extract (nssm.distill.extract_maps)
+MAP_STAT_ATTRS = (
+    ("n_flipped", "mapped triangles of A with negative area in the square"),
+    ("n_overlap", "vertices of B covered by more than one mapped triangle"),
+    ("n_unlocated", "vertices of B in no mapped triangle (nearest used)"),
+)
+
+
 def loss_fields(optional: bool) -> tuple[Field, ...]:
     """The per-iteration loss curves of a distillation (distill-map, refine-map)."""
     terms = (("matches", "L1 match term"), ("fold", "fold / injectivity term"), ("cones", "cone term"),
@@ -424,9 +432,7 @@ _register(
             Field("h_weights", "float32", ("p",), "parameters of h, flattened in module order"),
         ),
         attrs=(
-            ("n_flipped", "mapped triangles of A with negative area in the square"),
-            ("n_overlap", "vertices of B covered by more than one mapped triangle"),
-            ("n_unlocated", "vertices of B in no mapped triangle (nearest used)"),
+            *MAP_STAT_ATTRS,
             ("iterations", "iterations run"),
             ("h_config_json", "MapNet configuration, to rebuild h from h_weights"),
         ),
@@ -458,9 +464,7 @@ _register(
             ("inv_ab_before", "3D inversion fraction of distill-map's A -> B map"),
             ("inv_ab_after", "the same for ZoomOut's vertex map"),
             ("displacement_ab", "mean distance between the two A -> B images, / sqrt(area(B))"),
-            ("n_flipped", "mapped triangles of A with negative area in the square"),
-            ("n_overlap", "vertices of B covered by more than one mapped triangle"),
-            ("n_unlocated", "vertices of B in no mapped triangle (nearest used)"),
+            *MAP_STAT_ATTRS,
             ("iterations", "iterations of the second distillation (0 when not refined)"),
             ("n_refined_matches", "matches it was distilled from"),
             ("zoomout_seconds", "seconds of the spectral part"),

@@ -27,7 +27,8 @@ class SurfaceInputError(NssmError):
 LOSS_TERMS = ("matches", "fold", "cones", "seamless", "smooth", "total")
 
 
-def _side(path):
+def read_cut_side(path):
+    """A cut-slim artifact as a :class:`nssm.distill.CutSide`, and the artifact."""
     from .artifact import read_artifact
     from .distill import CutSide
 
@@ -77,8 +78,8 @@ def run_distill_map(cut_a_path, cut_b_path, matches_path, out_path, params: dict
     clock = StageClock()
     surfaces = _surfaces(params, surface_a_path, surface_b_path)
     torch.set_num_threads(threads)
-    cut_a, art_a = _side(cut_a_path)
-    cut_b, art_b = _side(cut_b_path)
+    cut_a, art_a = read_cut_side(cut_a_path)
+    cut_b, art_b = read_cut_side(cut_b_path)
     m = read_artifact(matches_path, "lift-matches")
     matches = {k: m[k] for k in ("src_face", "src_bary", "tgt_face", "tgt_bary")}
     # The checkpoint sits beside the artifact; Snakemake does not own it, so it survives a killed

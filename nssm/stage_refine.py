@@ -50,7 +50,7 @@ def run_refine_map(intake_a_path, intake_b_path, cut_a_path, cut_b_path, distill
     from .artifact import StageClock, read_artifact, write_artifact
     from .distill import DistillParams, MapNetConfig, distill, extract_maps
     from .refine import refine_dense_maps
-    from .stage_distill import LOSS_TERMS, _side
+    from .stage_distill import LOSS_TERMS, SurfaceInputError, read_cut_side
 
     clock = StageClock()
     torch.set_num_threads(threads)
@@ -70,8 +70,8 @@ def run_refine_map(intake_a_path, intake_b_path, cut_a_path, cut_b_path, distill
     inputs = {"intake_a": intake_a_path, "intake_b": intake_b_path, "cut_a": cut_a_path, "cut_b": cut_b_path,
               "distill": distill_path, **({"surface_b": surface_b_path} if surface_b_path else {})}
     if refined:
-        cut_a, art_a = _side(cut_a_path)
-        cut_b, art_b = _side(cut_b_path)
+        cut_a, art_a = read_cut_side(cut_a_path)
+        cut_b, art_b = read_cut_side(cut_b_path)
         matches = vertex_matches(ref["vertex_ab"], ref["vertex_ba"], FA, FB, ref["accepted_ab"], ref["accepted_ba"])
         dparams = d.params
         surfaces = None
@@ -80,8 +80,6 @@ def run_refine_map(intake_a_path, intake_b_path, cut_a_path, cut_b_path, distill
             from .stage_overfit import read_surface
 
             if surface_b_path is None:
-                from .stage_distill import SurfaceInputError
-
                 raise SurfaceInputError("distill-map used surface: neural: give refine-map the overfit-fB artifact (--surface-b)")
             surfaces = (None, FrozenSurface(read_surface(surface_b_path, "B")))
         dp = DistillParams(

@@ -71,9 +71,9 @@ def install(job_class, since: float, report=None) -> bool:
     report = report or (lambda message: print(message, file=sys.stderr))
     state = getattr(original.fget, "_nssm_retry_state", None)
     if state is not None:  # installed already (the workflow parsed again in this process): a new run
-        state.update(since=since, report=report, told=set())
+        state.update(since=since, report=report, told={})
         return True
-    state = {"since": since, "report": report, "told": set()}
+    state = {"since": since, "report": report, "told": {}}
 
     def restart_times(job):
         configured = original.fget(job)
@@ -83,7 +83,8 @@ def install(job_class, since: float, report=None) -> bool:
         if line is None:
             return configured
         if id(job) not in state["told"]:
-            state["told"].add(id(job))
+            # keep the job itself: a bare id could be reused by a later job once this one is freed
+            state["told"][id(job)] = job
             state["report"](f"not retrying {_describe(job)}: a retry cannot fix this failure ({line})")
         return 0
 

@@ -49,7 +49,7 @@ def dataset_figures(dataset):
 def print_summary(datasets, report=None):
     """The console summary: per pair and method (every evaluate-*.h5 present) Acc / Bij / Inv, the map,
     the figures and the report page. ``datasets``: names."""
-    from nssm.summary import summary_text
+    from nssm.report.summary import summary_text
 
     print(summary_text(RES, {name: MANIFEST[name][0] for name in datasets}, report), end="", flush=True)
 

@@ -4,7 +4,7 @@
 Since the surface method became the embedded default, see bench/bench_align_surface.py (known yaw)
 and bench/bench_batch_summary.py (all 97 dev pairs against the ground truth's yaw). Note on (b)
 below: the dev pairs are not all co-aligned; the pose-8 shapes face ~100 degrees away (the
-ground truth's yaw, nssm.match_quality.ground_truth_yaw), so "expected 0" is wrong for them.
+ground truth's yaw, match_quality.ground_truth_yaw), so "expected 0" is wrong for them.
 
 (a) Known yaw: each shape is rotated about +Y by every grid multiple k * 360/n_yaw degrees, passed
 through intake, its roll-0 view of every yaw is rendered (the views ``align_views`` picks on the
@@ -12,7 +12,7 @@ default 20 x 10 grid) and featurised with the embedded backend; ``alignment_scor
 unrotated shape and ``choose_shift`` must give ``-k mod n_yaw``.
 (b) Co-aligned dev pairs (FAUST registrations share one pose frame): the expected shift is 0.
 
-As ``run_vit_features`` does, alignment uses the WKS and camera-normal columns of the embedded
+As the vit-features stage (nssm.stages.vit_features) does, alignment uses the WKS and camera-normal columns of the embedded
 descriptors (``embedded_align_columns``). Prints a markdown table and writes it (with the command
 line) to ``--out``.
 
@@ -24,19 +24,18 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchlib import command_line, publish  # noqa: E402
+from benchlib import command_line, publish
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from nssm.config import section_defaults  # noqa: E402
-from nssm.errors import InputMeshError  # noqa: E402
-from nssm.features import align_views, embedded_align_columns, embedded_features  # noqa: E402
-from nssm.intake import intake_mesh  # noqa: E402
-from nssm.matching import alignment_scores, choose_shift  # noqa: E402
-from nssm.meshio import read_mesh  # noqa: E402
-from nssm.render import ViewRenderer, view_rotations  # noqa: E402
+from nssm.config import section_defaults
+from nssm.errors import InputMeshError
+from nssm.views.features import align_views, embedded_align_columns, embedded_features
+from nssm.data.intake import intake_mesh
+from nssm.matching.matches import alignment_scores, choose_shift
+from nssm.data.meshio import read_mesh
+from nssm.views.render import ViewRenderer, view_rotations
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "faust_r"
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -155,7 +154,7 @@ def main() -> None:
     lines.append("```")
     lines.append("")
     lines.append(f"Resolution {args.resolution} px, {n_yaw} yaws (step {step:g} deg), align descriptors = WKS + "
-                 f"camera-normal columns of the embedded features (embedded_align_columns), as run_vit_features. "
+                 f"camera-normal columns of the embedded features (embedded_align_columns), as the vit-features stage. "
                  f"Only the alignment views are rendered (face ids; rotations of the views align_views picks on the "
                  f"default {n_yaw} x {n_roll} grid).")
     lines.append("")

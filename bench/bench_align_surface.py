@@ -14,25 +14,23 @@ Pairs of different shapes are in bench/bench_batch_summary.py (against the groun
 """
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from benchlib import command_line, publish  # noqa: E402
+from benchlib import command_line, publish
 
-import numpy as np  # noqa: E402
-import yaml  # noqa: E402
+import numpy as np
+import yaml
 
-from nssm.config import section_defaults, validate_config  # noqa: E402
-from nssm.features import wave_kernel_signature  # noqa: E402
-from nssm.intake import intake_mesh  # noqa: E402
-from nssm.match_quality import nearest_shift, yaw_error_deg  # noqa: E402
-from nssm.matching import surface_alignment, surface_samples, yaw_difference_deg  # noqa: E402
-from nssm.meshio import read_mesh  # noqa: E402
-from nssm.render import _rot_y  # noqa: E402
+from nssm.config import section_defaults, validate_config
+from nssm.views.features import wave_kernel_signature
+from nssm.data.intake import intake_mesh
+from match_quality import nearest_shift, yaw_error_deg
+from nssm.matching.matches import surface_alignment, surface_samples, yaw_difference_deg
+from nssm.data.meshio import read_mesh
+from nssm.geometry.rotations import rot_y as _rot_y
 
 DATA = REPO.parent / "shared" / "data" / "faust_r" / "vtx_5k"
 

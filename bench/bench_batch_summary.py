@@ -2,12 +2,12 @@
 """Summary of a batch's first half (views -> matches -> cones -> layouts) from its artifacts.
 
 For every pair of the dataset's pair list whose artifacts exist under ``--results``:
-* alignment: the align stage's shift against the ground truth's yaw (nssm.match_quality.ground_truth_yaw,
+* alignment: the align stage's shift against the ground truth's yaw (match_quality.ground_truth_yaw,
   a trimmed rigid fit about +Y through the dataset's correspondences), as exact (the grid step nearest to
   it) / off by one step / wrong, separately for rigidly related pairs and for twisted ones (the yaws of
   the height slices stray more than one step from the fit: faust_r's pose 8 turns feet and head ~100
   degrees apart, so no single yaw is right there);
-* fuzzy-match quality against the ground truth (nssm.match_quality: geodesic error / sqrt(area));
+* fuzzy-match quality against the ground truth (match_quality: geodesic error / sqrt(area));
 * cone-selection (tau lowered?) and both cut+SLIM layouts (flips, Tutte fallback, the stage's checks).
 
     python bench/bench_batch_summary.py --results results --dataset faust_r [--out bench/results/x.md]
@@ -17,24 +17,22 @@ Prints a markdown report and writes it with the command line to ``--out``.
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from benchlib import command_line, publish  # noqa: E402
+from benchlib import command_line, publish
 
-import numpy as np  # noqa: E402
-import yaml  # noqa: E402
+import numpy as np
+import yaml
 
-from nssm.artifact import read_artifact  # noqa: E402
-from nssm.config import validate_config  # noqa: E402
-from nssm.datasets import read_pairs  # noqa: E402
-from nssm.evaluation import load_ground_truth  # noqa: E402
-from nssm.matching import yaw_difference_deg  # noqa: E402
-from nssm.match_quality import (  # noqa: E402
+from nssm.artifact import read_artifact
+from nssm.config import validate_config
+from nssm.data.datasets import read_pairs
+from nssm.evaluation.evaluate import load_ground_truth
+from nssm.matching.matches import yaw_difference_deg
+from match_quality import (
     ground_truth_yaw,
     ground_truth_yaw_spread,
     nearest_shift,

@@ -10,10 +10,10 @@ Usage: python bench/bench_cut_slim.py [--pairs 4] [--skip-large]
 Targets (2 cores): <= 20 s per 5k-vertex pair, <= 90 s per 50k-face shape.
 
 ``--shrec07-all`` sweeps every SHREC'07 mesh in ``/work/shared/data/shrec07/Meshes``: intake
-(``nssm.intake.intake_mesh``, ``intake`` config defaults; genus != 0 meshes are refused and
+(``nssm.data.intake.intake_mesh``, ``intake`` config defaults; genus != 0 meshes are refused and
 listed), 3 cones by farthest-point sampling (heat-method geodesics, centre = the first), then
 ``cut_to_square`` + ``parameterise`` with the ``cut_slim`` config defaults, exactly as
-``nssm.stage_param.run_cut_slim`` calls them. The stage's checks (no flipped triangle, boundary
+``nssm.stages.cut_slim.run`` calls them. The stage's checks (no flipped triangle, boundary
 exactly on the square with the corners at the cones, twins consistent to ``TWIN_TOLERANCE``) are
 recomputed on the result. Each mesh runs in its own forked process with a time limit
 (``--mesh-timeout``), so a slow or crashing mesh is recorded and the sweep goes on. The FAUST part
@@ -32,13 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout without installing
 
-from benchlib import publish  # noqa: E402
-from nssm.cones import select_cones  # noqa: E402
-from nssm.cut import cut_to_square  # noqa: E402
-from nssm.meshio import read_mesh  # noqa: E402
-from nssm.param import parameterise  # noqa: E402
+from benchlib import publish
+from nssm.param.cones import select_cones
+from nssm.param.cut import cut_to_square
+from nssm.data.meshio import read_mesh
+from nssm.param.slim import parameterise
 
 DATA = Path("/work/shared/data")
 FAUST = DATA / "faust_r" / "vtx_5k"
@@ -148,8 +147,8 @@ def _mesh_quality(V, F):
 
 def _stage_checks(cut, param):
     """The checks ``parameterise`` enforces for the cut-slim stage, recomputed on its result."""
-    from nssm.cut import CORNER_A, CORNER_B, CORNER_B2, CORNER_C, TWIN_TOLERANCE, twin_residual
-    from nssm.param import signed_areas
+    from nssm.param.cut import CORNER_A, CORNER_B, CORNER_B2, CORNER_C, TWIN_TOLERANCE, twin_residual
+    from nssm.param.slim import signed_areas
 
     uv, F = param.uv, np.asarray(cut.F, np.int64)
     b, bc = np.asarray(cut.boundary, np.int64), np.asarray(cut.boundary_uv, np.float64)
@@ -174,8 +173,8 @@ def shrec07_mesh(path, out):
     """Intake + FPS cones + cut + SLIM of one mesh; fills ``out`` (a dict) as it goes."""
     from nssm.config import section_defaults
     from nssm.errors import InputMeshError
-    from nssm.intake import intake_mesh
-    from nssm.topology import surface_area
+    from nssm.data.intake import intake_mesh
+    from nssm.geometry.topology import surface_area
 
     t_all = time.perf_counter()
     V0, F0 = read_mesh(path)
@@ -196,7 +195,7 @@ def shrec07_mesh(path, out):
     out["cones"] = cones.tolist()
     params = section_defaults("cut_slim")
     t0 = time.perf_counter()
-    cut = cut_to_square(V, F, cones, centre)  # as nssm.stage_param.run_cut_slim
+    cut = cut_to_square(V, F, cones, centre)  # as nssm.stages.cut_slim.run
     out["cut_s"] = time.perf_counter() - t0
     out["cut_path_len"] = len(cut.path0) + len(cut.path1)
     out["status"] = "cut"
@@ -308,7 +307,7 @@ def shrec07_markdown(rows, total):
          "Pipeline per mesh: `read_mesh` -> `intake_mesh(section_defaults('intake'))` -> 3 cones by farthest-point "
          "sampling (heat geodesics; cone0 = farthest from vertex 0 = centre, then farthest from the chosen set) -> "
          "`cut_to_square(V, F, cones, 0)` -> `parameterise(cut, **cut_slim defaults)` as in "
-         "`nssm.stage_param.run_cut_slim`; the stage checks (0 flipped, boundary on the square to 1e-12, corners, "
+         "`nssm.stages.cut_slim.run`; the stage checks (0 flipped, boundary on the square to 1e-12, corners, "
          "twins to 1e-9) recomputed on the returned uv. `seconds` = the whole mesh (read, intake, cones, cut, SLIM).",
          "", "## Summary", "",
          "| count | value |", "|---|---|",

@@ -17,11 +17,10 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from benchlib import command_line, publish  # noqa: E402
+from benchlib import command_line, publish
 
-import numpy as np  # noqa: E402
+import numpy as np
 
 
 def main():
@@ -39,7 +38,7 @@ def main():
         if not onnx.is_file():
             subprocess.run([sys.executable, str(REPO / "scripts" / "export_dinov2_onnx.py"), "--arch", args.arch,
                             "--random-weights", "--out", str(onnx)], check=True)
-    from nssm.dinov2 import Dinov2Onnx
+    from nssm.views.dinov2 import Dinov2Onnx
 
     rng = np.random.default_rng(0)
     images = rng.integers(0, 256, size=(args.images, args.resolution, args.resolution, 3), dtype=np.uint8)

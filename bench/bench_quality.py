@@ -27,7 +27,6 @@ import numpy as np
 from benchlib import command_line, publish
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 OURS = ("nssm", "nssm_distill")
 OUR_STAGES = ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "overfit-fB", "distill-map")
@@ -121,7 +120,7 @@ def main():
     import yaml
 
     from nssm.config import validate_config
-    from nssm.datasets import read_pairs
+    from nssm.data.datasets import read_pairs
 
     cfg = validate_config(yaml.safe_load((REPO / "config.yaml").read_text()))
     entry = cfg["datasets"][args.dataset]

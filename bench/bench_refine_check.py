@@ -1,7 +1,7 @@
 """Is refine-map's ground-truth-free check right? ZoomOut from our map with the check switched off.
 
 For pairs whose distill-map artifacts exist (a finished batch), runs the spectral part of refine-map
-(:func:`nssm.refine.refine_dense_maps`) with and without the check and scores the vertex maps against
+(:func:`nssm.maps.refine.refine_dense_maps`) with and without the check and scores the vertex maps against
 the ground truth: where the check rejects, the unchecked map should be worse than ours.
 
     python bench/bench_refine_check.py --results /tmp/r/results --dataset tosca_noniso \
@@ -11,13 +11,11 @@ the ground truth: where the check rejects, the unchecked map should be worse tha
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from benchlib import command_line, publish
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 
 def main():
@@ -32,11 +30,12 @@ def main():
 
     import yaml
 
-    from nssm import metrics
+    from nssm.evaluation import metrics
+    from nssm.geometry.geodesics import GeodesicSolver
     from nssm.artifact import read_artifact
     from nssm.config import stage_params, validate_config
-    from nssm.evaluation import load_ground_truth
-    from nssm.refine import RefineParams, refine_dense_maps
+    from nssm.evaluation.evaluate import load_ground_truth
+    from nssm.maps.refine import RefineParams, refine_dense_maps
 
     cfg = validate_config(yaml.safe_load((REPO / "config.yaml").read_text()))
     entry = cfg["datasets"][args.dataset]
@@ -59,7 +58,7 @@ def main():
         d = read_artifact(base / "pairs" / src / tgt / "distill-map.h5", "distill-map")
         VA, FA, VB, FB = a["vertices"], a["faces"], b["vertices"], b["faces"]
         truth = load_ground_truth(entry["adapter"], root, src, tgt, a, b)
-        solver = metrics.GeodesicSolver(VB, FB)
+        solver = GeodesicSolver(VB, FB, t_coef=metrics.T_COEF)
         mab, mba = (d["map_ab_face"], d["map_ab_bary"]), (d["map_ba_face"], d["map_ba_bary"])
 
         def acc(dense):

@@ -12,19 +12,17 @@ with OSMesa and multisampling disabled, the alternative this project measured an
 import argparse
 import os
 import resource
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from nssm import render  # noqa: E402
-from nssm.artifact import write_artifact  # noqa: E402
-from nssm.config import section_defaults  # noqa: E402
-from nssm.meshio import read_mesh  # noqa: E402
+from nssm.views import render
+from nssm.artifact import write_artifact
+from nssm.config import section_defaults
+from nssm.data.meshio import read_mesh
 
 DEFAULT_MESH = Path(__file__).resolve().parents[2] / "shared" / "data" / "faust_r" / "vtx_5k" / "tr_reg_000.off"
 

@@ -17,20 +17,17 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from nssm.artifact import read_artifact  # noqa: E402
-from nssm.config import section_defaults  # noqa: E402
-from nssm.datasets import read_pairs  # noqa: E402
-from nssm.evaluation import run_evaluate  # noqa: E402
-from nssm.stage_distill import run_distill_map  # noqa: E402
-from nssm.stage_overfit import run_overfit  # noqa: E402
+from nssm.cli import Context
+from nssm.config import section_defaults
+from nssm.data.datasets import read_pairs
+from nssm.stages import distill_map, evaluate, overfit
 
 REPO = Path(__file__).resolve().parents[1]
 
-from benchlib import command_line, publish  # noqa: E402
+from benchlib import command_line, publish
 ROOTS = {"faust_r": REPO.parent / "shared" / "data" / "faust_r", "toy": REPO / "data" / "toy"}
 
 
@@ -66,8 +63,8 @@ def main():
         fid = {}
         for side in ("A", "B"):
             t = time.perf_counter()
-            fid[side] = run_overfit(pdir / f"cut-slim-{side}.h5", wdir / f"overfit-f{side}.h5", side, params["overfit"],
-                                    args.threads)
+            fid[side] = overfit.run({"cut": pdir / f"cut-slim-{side}.h5"}, wdir / f"overfit-f{side}.h5", params["overfit"],
+                                    Context(threads=args.threads, options={"side": side}))
             row[f"overfit_{side}_s"] = time.perf_counter() - t
             row[f"fid_{side}"] = fid[side]
         for surface in ("pl", "neural") + tuple(f"neural-{v}" for v in args.also_smoothness):
@@ -76,11 +73,13 @@ def main():
                 dp["neural_smoothness"] = surface.split("-")[1]
             out = wdir / f"distill-{surface}.h5"
             t = time.perf_counter()
-            stats = run_distill_map(pdir / "cut-slim-A.h5", pdir / "cut-slim-B.h5", pdir / "lift-matches.h5", out, dp,
-                                    args.threads, "", wdir / "overfit-fA.h5", wdir / "overfit-fB.h5")
+            inputs = {"cut_a": pdir / "cut-slim-A.h5", "cut_b": pdir / "cut-slim-B.h5", "matches": pdir / "lift-matches.h5",
+                      "surface_a": wdir / "overfit-fA.h5", "surface_b": wdir / "overfit-fB.h5"}
+            stats = distill_map.run(inputs, out, dp, Context(threads=args.threads))
             row[f"distill_{surface}_s"] = time.perf_counter() - t
-            ev = run_evaluate(ia, ib, out, "distill-map", args.dataset, root, src, tgt, wdir / f"eval-{surface}.h5",
-                              params["evaluate"])
+            ev = evaluate.run({"intake_a": ia, "intake_b": ib, "map": out}, wdir / f"eval-{surface}.h5", params["evaluate"],
+                              Context(options={"map_stage": "distill-map", "adapter": args.dataset, "dataset_root": root,
+                                               "src": src, "tgt": tgt, "method": None}))
             row[surface] = {k: ev[k] for k in ("acc", "acc_sym", "bij", "inv")} | {"flipped": stats["n_flipped"]}
         rows.append(row)
         print(json.dumps(row, default=float), file=sys.stderr, flush=True)

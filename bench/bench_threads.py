@@ -1,6 +1,6 @@
 """Torch thread settings under contention: iterations per second of distill-map's inner step.
 
-Each case runs, in a fresh process, the map network h (:class:`nssm.distill.MapNet`, the default
+Each case runs, in a fresh process, the map network h (:class:`nssm.maps.distill.MapNet`, the default
 128 x 4 configuration) through the step distill-map repeats: forward with the analytic Jacobian on
 1024 points, a fold-style loss, backward, Adam. Cases: 1 or 2 torch threads, OpenMP's default
 (ACTIVE, spinning) or PASSIVE wait policy, idle or beside a competitor (the same step in another
@@ -28,7 +28,7 @@ REPO = Path(__file__).resolve().parents[1]
 STEP = r"""
 import sys, time, torch
 sys.path.insert(0, {repo!r})
-from nssm.distill import MapNet
+from nssm.maps.distill import MapNet
 torch.set_num_threads({threads})
 torch.manual_seed(0)
 h = MapNet()

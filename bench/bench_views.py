@@ -19,15 +19,12 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchlib import command_line, publish  # noqa: E402
+from benchlib import command_line, publish
 
-from nssm.config import section_defaults  # noqa: E402
-from nssm.features import run_vit_features  # noqa: E402
-from nssm.intake import run_intake  # noqa: E402
-from nssm.matching import run_align, run_lift_matches  # noqa: E402
-from nssm.render import run_render_views  # noqa: E402
+from nssm.cli import Context
+from nssm.config import section_defaults
+from nssm.stages import align as align_stage, intake, lift_matches, render_views, vit_features
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "faust_r" / "vtx_5k"
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -72,25 +69,28 @@ def main() -> None:
         for name in (args.a, args.b):
             d = tmp / name
             d.mkdir()
-            timed(name, "intake", lambda: run_intake(args.data / f"{name}.off", d / "intake.h5",
-                                                     section_defaults("intake")), d / "intake.h5")
+            timed(name, "intake", lambda: intake.run({"mesh": args.data / f"{name}.off"}, d / "intake.h5",
+                                                     section_defaults("intake"), Context()), d / "intake.h5")
             t1 = timed(name, f"render-views ({n_views} views, {rp['resolution']} px)",
-                       lambda: run_render_views(d / "intake.h5", d / "views.h5", rp), d / "views.h5")
+                       lambda: render_views.run({"intake": d / "intake.h5"}, d / "views.h5", rp, Context()), d / "views.h5")
             t2 = timed(name, "vit-features (embedded)",
-                       lambda: run_vit_features(d / "views.h5", d / "intake.h5", d / "features.h5", fp),
+                       lambda: vit_features.run({"views": d / "views.h5", "intake": d / "intake.h5"}, d / "features.h5", fp,
+                                                Context()),
                        d / "features.h5")
             per_shape[name] = t1 + t2
             rows.append((name, "render-views + features", t1 + t2, peak_rss_mib(), 0, "<= 60 s"))
         a, b = tmp / args.a, tmp / args.b
         p = tmp / "pair"
         p.mkdir()
-        timed("pair", "align", lambda: run_align(a / "features.h5", b / "features.h5", p / "align.h5",
-                                                 section_defaults("align")), p / "align.h5")
+        timed("pair", "align", lambda: align_stage.run({"features_a": a / "features.h5", "features_b": b / "features.h5"},
+                                                 p / "align.h5", section_defaults("align"), Context()), p / "align.h5")
         t_lift = timed("pair", "lift-matches",
-                       lambda: run_lift_matches(a / "views.h5", b / "views.h5", a / "features.h5", b / "features.h5",
-                                                a / "intake.h5", b / "intake.h5", p / "align.h5",
-                                                p / "lift-matches.h5", section_defaults("lift_matches"),
-                                                fp["saliency_threshold"]),
+                       lambda: lift_matches.run({"views_a": a / "views.h5", "views_b": b / "views.h5",
+                                                  "features_a": a / "features.h5", "features_b": b / "features.h5",
+                                                  "intake_a": a / "intake.h5", "intake_b": b / "intake.h5",
+                                                  "align": p / "align.h5"},
+                                                 p / "lift-matches.h5", section_defaults("lift_matches"),
+                                                 Context(options={"saliency_threshold": fp["saliency_threshold"]})),
                        p / "lift-matches.h5", "<= 20 s")
         from nssm.artifact import read_artifact
 

@@ -7,7 +7,7 @@ final name that reads as complete.
 
 Reading: :func:`read_artifact` checks that the file is HDF5, complete, written by the expected
 stage, with the current layout version, and that every required dataset of that stage's layout
-(:mod:`nssm.layouts`) is present with the documented dtype and rank. Anything else raises
+(the stage's layout, :mod:`nssm.layout`) is present with the documented dtype and rank. Anything else raises
 :class:`ArtifactError` with the path and the fix (usually: rerun the stage).
 
 Cleaning: a writer killed before its rename leaves its temporary behind;
@@ -29,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .errors import ArtifactError
-from .layouts import LAYOUT_VERSION, LAYOUTS, Layout
+from nssm import __version__
+from nssm.errors import ArtifactError
+from nssm.layout import LAYOUT_VERSION, Layout, layout_of
 
 PROVENANCE_KEYS = (
     "nssm_stage",
@@ -116,7 +116,13 @@ def write_artifact(
 
     path = Path(path)
     layout = _layout(stage, path)
+    arrays = _cast_arrays(layout, arrays)
     _validate_arrays(layout, arrays, path, writing=True)
+    documented = {name for name, _ in layout.attrs}
+    undocumented = sorted(set(attrs or {}) - documented)
+    if undocumented:
+        raise ArtifactError(f"{path}: stage '{stage}' writes attributes {undocumented} that its layout does not document "
+                            f"-- add them to the layout (nssm/stages/, LAYOUTS) and regenerate docs/artifacts.md")
     inputs = inputs or {}
     provenance = {
         "nssm_stage": stage,
@@ -277,10 +283,10 @@ def remove_stale_temporaries(folder, min_age_s: float = STALE_TEMPORARY_AGE_S, n
 
 
 def _layout(stage: str, path: Path) -> Layout:
-    try:
-        return LAYOUTS[stage]
-    except KeyError:
-        raise ArtifactError(f"{path}: no artifact layout is defined for stage '{stage}'") from None
+    layout = layout_of(stage)
+    if layout is None:
+        raise ArtifactError(f"{path}: no artifact layout is defined for stage '{stage}'")
+    return layout
 
 
 def _dataset_names(h5) -> list[str]:
@@ -289,6 +295,21 @@ def _dataset_names(h5) -> list[str]:
     names = []
     h5.visititems(lambda name, obj: names.append(name) if isinstance(obj, h5py.Dataset) else None)
     return names
+
+
+def _cast_arrays(layout: Layout, arrays: dict) -> dict:
+    """Arrays whose dtype converts to the layout's without loss (int32 -> int64, float32 -> float64, bool ->
+    uint8 ...) are converted; a lossy one (float64 -> float32) is left for the check to refuse: the stage
+    says so itself where it means it."""
+    dtypes = {f.name: f.dtype for f in layout.fields if f.dtype != "str"}
+    out = {}
+    for name, value in arrays.items():
+        arr = np.asarray(value)
+        want = dtypes.get(name)
+        if want is not None and arr.dtype != np.dtype(want) and np.can_cast(arr.dtype, want, casting="safe"):
+            arr = arr.astype(want)
+        out[name] = arr
+    return out
 
 
 def _validate_arrays(layout: Layout, arrays: dict, path: Path, writing: bool) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import pickle
 
-from .errors import NssmError
+from nssm.errors import NssmError
 
 
 def load_checkpoint(path, error: type[NssmError] = NssmError) -> dict:

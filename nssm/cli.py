@@ -1,9 +1,11 @@
-"""What every stage script shares: argument parsing, logging, error reporting, exit codes.
+"""What every stage shares: its command line, logging, threads, error reporting, exit codes.
 
-A stage script declares its inputs and outputs, then calls :func:`run_stage` with a function
-that does the work. User errors (:class:`NssmError`) end the process with exit code 2 and a
-one-paragraph message naming the stage; a stage that has not been implemented yet exits with
-code 3 and says so; bugs keep their traceback.
+Each stage module (``nssm/stages/<stage>.py``) declares a :class:`StageSpec` (its id, config
+section, input and output files, own options) and a function ``run(inputs, out, params, ctx)``
+with the same signature everywhere; its script in ``stages/`` calls :func:`main`. User errors
+(:class:`NssmError`) end the process with exit code 2 and a one-paragraph message naming the
+stage; a stage that has not been implemented yet exits with code 3 and says so; bugs keep their
+traceback.
 """
 
 from __future__ import annotations
@@ -12,14 +14,87 @@ import argparse
 import logging
 import sys
 from pathlib import Path
+from dataclasses import dataclass, field
 from typing import Callable
 
-from .config import add_stage_arguments, params_from_args
-from .errors import NssmError, StageNotImplementedError
-from .provenance import code_fingerprint
+from nssm.artifact import StageClock
+from nssm.config import add_stage_arguments, params_from_args
+from nssm.errors import NssmError, StageNotImplementedError
+from nssm.provenance import code_fingerprint
 
 EXIT_USER_ERROR = 2
 EXIT_NOT_IMPLEMENTED = 3
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+class Option:
+    """A stage's own command-line option (beyond its files and config section): argparse's arguments."""
+
+    def __init__(self, flag: str, **kwargs):
+        self.flag, self.kwargs = flag, kwargs
+
+    @property
+    def dest(self) -> str:
+        return self.kwargs.get("dest", self.flag.lstrip("-").replace("-", "_"))
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    """A stage's command line. ``id`` names its script, artifacts and logs (``cut-slim``); ``section``
+    is its config section, also its rule, resources key and module name (``cut_slim``); None for a
+    stage without parameters. ``inputs``/``outputs`` map a role to its help: ``--<role> PATH``."""
+
+    id: str
+    section: str | None
+    inputs: dict
+    outputs: dict
+    doc: str = ""
+    optional_inputs: dict = field(default_factory=dict)
+    options: tuple = ()
+
+    def parser(self) -> argparse.ArgumentParser:
+        parser = stage_parser(self.id, self.doc, self.section)
+        add_io(parser, self.inputs, self.outputs)
+        for role, help_text in self.optional_inputs.items():
+            parser.add_argument(f"--{role.replace('_', '-')}", dest=role, type=Path, metavar="PATH", help=help_text)
+        for option in self.options:
+            parser.add_argument(option.flag, **option.kwargs)
+        return parser
+
+
+@dataclass
+class Context:
+    """What the runner hands a stage beside its files and parameters: the code fingerprint it records,
+    its thread budget, its own options (``--side``, ``--preset``, ...), the clock started with the
+    stage, and the repository (for paths in the config that are relative to it)."""
+
+    fingerprint: str = ""
+    threads: int = 1
+    options: dict = field(default_factory=dict)
+    clock: StageClock = field(default_factory=StageClock)
+    repo: Path = REPO
+
+    @staticmethod
+    def checkpoint_path(out) -> Path:
+        """Beside the artifact and not owned by Snakemake, so a killed job resumes from it."""
+        out = Path(out)
+        return out.with_name(out.name + ".checkpoint")
+
+
+def main(spec: StageSpec, run: Callable, script: str, argv: list[str] | None = None) -> int:
+    """The whole of a stage script: parse ``argv`` for ``spec``, then ``run(inputs, out, params, ctx)``."""
+    parser = spec.parser()
+
+    def work(args, params, fingerprint):
+        roles = list(spec.inputs) + list(spec.optional_inputs)
+        inputs = {role: getattr(args, role) for role in roles if getattr(args, role) is not None}
+        (out_role,) = spec.outputs
+        ctx = Context(fingerprint=fingerprint, threads=args.threads,
+                      options={o.dest: getattr(args, o.dest) for o in spec.options})
+        run(inputs, getattr(args, out_role), params, ctx)
+
+    return run_stage(spec.id, script, parser, spec.section, work, argv)
 
 
 def stage_parser(stage: str, description: str, section: str | None) -> argparse.ArgumentParser:
@@ -86,7 +161,7 @@ def _limit_threads(threads: int) -> None:
     # Numeric libraries read these at import; set them before anything heavy is imported. torch takes
     # its intra-op threads from OMP_NUM_THREADS, libigl's parallel_for (SLIM, ...) from IGL_NUM_THREADS
     # (else every core of the node, whatever the job was given); onnxruntime is told explicitly
-    # (nssm.dinov2). embree's TBB pool still spawns one worker per core, but they stay idle: rays
+    # (nssm.views.dinov2). embree's TBB pool still spawns one worker per core, but they stay idle: rays
     # are traced one call at a time from Python.
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS",
                 "IGL_NUM_THREADS"):

@@ -15,7 +15,7 @@ import shlex
 from functools import lru_cache
 from pathlib import Path
 
-from .errors import ConfigError
+from nssm.errors import ConfigError
 
 SCHEMA_PATH = Path(__file__).resolve().parents[1] / "workflow" / "schemas" / "config.schema.yaml"
 
@@ -74,7 +74,7 @@ def validate_config(config: dict) -> dict:
         for section, values in entry["overrides"].items():
             if section not in schema["properties"] or section in ("run", "results", "datasets"):
                 raise ConfigError(f"config key 'datasets.{name}.overrides.{section}': not a stage section")
-            _validate_section(section, {**resolved[section], **values}, f"datasets.{name}.overrides.{section}")
+            validate_section(section, {**resolved[section], **values}, f"datasets.{name}.overrides.{section}")
     for name in run_datasets(resolved):
         if name not in resolved.get("datasets", {}):
             known = ", ".join(sorted(resolved.get("datasets", {}))) or "none"
@@ -115,7 +115,9 @@ def _coerce(value, schema: dict):
     return value
 
 
-def _validate_section(section: str, values: dict, where: str) -> None:
+def validate_section(section: str, values: dict, where: str) -> None:
+    """Check ``values`` against the schema of config section ``section``; raises :class:`ConfigError`
+    naming each bad key as ``where.key``."""
     errors = list(_validator(section_schema(section)).iter_errors(values))
     if errors:
         lines = [f"config key '{where}.{'.'.join(map(str, e.absolute_path))}': {e.message}" for e in errors]
@@ -179,7 +181,7 @@ def add_stage_arguments(parser: argparse.ArgumentParser, section: str) -> None:
 def params_from_args(args: argparse.Namespace, section: str) -> dict:
     """Collect a stage section's parameters from parsed flags and validate them."""
     params = {key: getattr(args, key) for key in section_schema(section).get("properties", {})}
-    _validate_section(section, params, section)
+    validate_section(section, params, section)
     return params
 
 
@@ -222,6 +224,14 @@ def markdown() -> str:
         lines += ["| key | type | default | meaning |", "|---|---|---|---|"]
         lines += [row(k, p) for k, p in prop["properties"].items()]
     return "\n".join(lines) + "\n"
+
+
+def typed_params(cls, params: dict):
+    """The dataclass ``cls`` from a section's resolved parameters: its fields are named as the schema's keys,
+    so each field takes the key of its name; fields the schema does not have keep their defaults."""
+    import dataclasses
+
+    return cls(**{f.name: params[f.name] for f in dataclasses.fields(cls) if f.name in params})
 
 
 if __name__ == "__main__":

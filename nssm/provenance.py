@@ -6,10 +6,10 @@ a param: a hash of the script and of every ``nssm`` module it imports, transitiv
 reading the import statements, including lazy imports inside functions). Editing a module reruns
 exactly the stages that import it. The stage stores the same fingerprint in its artifact.
 
-``nssm/layouts.py`` is the exception: every stage imports it, but a stage only depends on its own
-artifact layout (a changed input layout reruns the producer, whose new artifact reruns the
-consumer anyway). So a stage hashes that module without the other stages' ``_register(...)``
-blocks, and adding or documenting one stage's fields no longer reruns the whole DAG.
+A stage depends on its own artifact layout only: each layout sits in its stage's module
+(``nssm/stages/<stage>.py``), and the layouts of the artifacts a stage reads are looked up at run
+time (:func:`nssm.layout.layout_of`), not imported, so documenting one stage's fields reruns that
+stage alone (a changed input layout reruns the producer, whose new artifact reruns the consumer).
 """
 
 from __future__ import annotations
@@ -97,47 +97,16 @@ def dependency_files(script) -> list[Path]:
     return sorted(seen)
 
 
-LAYOUTS_FILE = PACKAGE_DIR / "layouts.py"
-
-
-def _registered_stage(node: ast.stmt) -> str | None:
-    """The stage of a top-level ``_register(Layout(stage=...))`` statement, else None."""
-    if not (isinstance(node, ast.Expr) and isinstance(node.value, ast.Call)
-            and isinstance(node.value.func, ast.Name) and node.value.func.id == "_register"):
-        return None
-    for arg in node.value.args:
-        if isinstance(arg, ast.Call):
-            for kw in arg.keywords:
-                if kw.arg == "stage" and isinstance(kw.value, ast.Constant):
-                    return str(kw.value.value)
-    return "?"
-
-
-def layouts_source_for(stage: str) -> bytes:
-    """``nssm/layouts.py`` as ``stage`` depends on it: everything but the other stages' registrations."""
-    text = LAYOUTS_FILE.read_text()
-    tree = ast.parse(text)
-    lines = text.splitlines(keepends=True)
-    drop = set()
-    for node in tree.body:
-        owner = _registered_stage(node)
-        if owner is not None and owner != stage:
-            drop.update(range(node.lineno - 1, node.end_lineno))
-    return "".join(line for i, line in enumerate(lines) if i not in drop).encode()
-
-
 @lru_cache(maxsize=None)
 def _cached_fingerprint(script: str, stamp: tuple) -> str:
     digest = hashlib.sha256()
     root = PACKAGE_DIR.parent
-    stage = Path(script).stem
     for path in dependency_files(script):
         try:
             name = str(path.relative_to(root))
         except ValueError:
             name = path.name
-        content = layouts_source_for(stage) if path == LAYOUTS_FILE else path.read_bytes()
-        digest.update(name.encode() + b"\0" + content + b"\0")
+        digest.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
     return digest.hexdigest()[:16]
 
 

@@ -14,7 +14,7 @@ import math
 from functools import lru_cache
 from pathlib import Path
 
-from .errors import ConfigError
+from nssm.errors import ConfigError
 
 TABLE_PATH = Path(__file__).resolve().parents[1] / "workflow" / "resources.yaml"
 KEYS = ("threads", "mem_mb", "runtime")

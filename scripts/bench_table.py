@@ -5,15 +5,13 @@
 """
 
 import argparse
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def main():
-    from nssm.datasets import read_pairs
-    from nssm.report import collect, markdown_table, stored_readers
+    from nssm.data.datasets import read_pairs
+    from nssm.report.collect import collect, markdown_table, stored_readers
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--results", type=Path, default=Path("results"))

@@ -24,11 +24,10 @@ import time
 import warnings
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # runnable from a checkout without installing
 
-from nssm.artifact import file_sha256  # noqa: E402
-from nssm.dinov2 import IMAGENET_MEAN, IMAGENET_STD, Dinov2Onnx, ModelError  # noqa: E402
-from nssm.errors import NssmError  # noqa: E402
+from nssm.artifact import file_sha256
+from nssm.views.dinov2 import IMAGENET_MEAN, IMAGENET_STD, Dinov2Onnx, ModelError
+from nssm.errors import NssmError
 
 
 def verify(features, out, check_hw=(224, 280), threads: int = 2, seed: int = 0) -> dict[str, dict[str, float]]:
@@ -64,7 +63,7 @@ INLINE_LIMIT_BYTES = 1_800_000_000
 
 
 def export_onnx(features, out, metadata: dict[str, str] | None = None, sample_hw=(224, 280)) -> Path:
-    """Export ``features`` (an :class:`nssm.vit.Dinov2Features`) to ``out`` with a dynamic image size
+    """Export ``features`` (an :class:`nssm.views.vit.Dinov2Features`) to ``out`` with a dynamic image size
     (sides: any multiples of the patch size), tracing on a ``sample_hw`` image.
 
     Input ``image`` (1,3,H,W) float32; outputs named ``features.output_names``. ``metadata`` goes to the
@@ -120,7 +119,7 @@ def export_onnx(features, out, metadata: dict[str, str] | None = None, sample_hw
 
 
 def export_and_verify(features, out, metadata: dict[str, str], check_hw=(224, 280), threads: int = 2):
-    """Export ``features`` (an :class:`nssm.vit.Dinov2Features`) to ``out`` and verify it.
+    """Export ``features`` (an :class:`nssm.views.vit.Dinov2Features`) to ``out`` and verify it.
 
     Returns (path, diffs) with diffs as in :func:`verify`."""
     path = export_onnx(features, out, metadata=metadata, sample_hw=check_hw)
@@ -128,7 +127,7 @@ def export_and_verify(features, out, metadata: dict[str, str], check_hw=(224, 28
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from nssm.vit import ARCHS
+    from nssm.views.vit import ARCHS
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--arch", choices=ARCHS, default="vits14", help="backbone (default vits14)")
@@ -158,7 +157,7 @@ def main(argv=None) -> int:
     try:
         import torch
 
-        from nssm.vit import Dinov2Features, VitConfig, build_model, get_config
+        from nssm.views.vit import Dinov2Features, VitConfig, build_model, get_config
 
         if args.custom:
             if not args.random_weights:

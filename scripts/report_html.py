@@ -10,15 +10,13 @@ evaluation are listed with the error of the first stage that failed, read from i
 """
 
 import argparse
-import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 
 def main(argv=None):
-    from nssm.report_html import load_config, write_report
+    from nssm.report.html import load_config, write_report
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--results", type=Path, default=Path("results"), help="results folder of the run")

@@ -18,9 +18,8 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
-from nssm import resources  # noqa: E402
+from nssm import resources
 
 
 def benchmark_patterns(rules_dir=REPO / "workflow" / "rules") -> list[tuple[str, re.Pattern]]:

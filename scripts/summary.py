@@ -9,17 +9,15 @@ picks datasets, default the ones its `run` names.
 """
 
 import argparse
-import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 
 def main(argv=None):
     import yaml
 
-    from nssm.summary import config_pairs, summary_text
+    from nssm.report.summary import config_pairs, summary_text
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--results", type=Path, default=None, help="results folder (default: the config's)")

@@ -45,11 +45,25 @@ def torus(n_major=24, n_minor=12, R=1.0, r=0.35):
         for b in range(n_minor):
             F += [(idx(a, b), idx(a, b + 1), idx(a + 1, b)), (idx(a + 1, b), idx(a, b + 1), idx(a + 1, b + 1))]
     F = np.array(F, dtype=np.int64)
-    from nssm.topology import signed_volume
+    from nssm.geometry.topology import signed_volume
 
     if signed_volume(V, F) < 0:
         F = F[:, [0, 2, 1]]
     return V, F
+
+
+def intake_arrays(n_faces_extra=0):
+    """The arrays of an intake artifact of a small icosphere (identity numbering and transform)."""
+    V, F = icosphere(1)
+    return {
+        "vertices": V,
+        "faces": F,
+        "input_vertex_index": np.arange(len(V)),
+        "input_face_index": np.arange(len(F)),
+        "vertex_from_input": np.arange(len(V)),
+        "transform": np.eye(4),
+        "transform_inverse": np.eye(4),
+    }
 
 
 def intake_artifact(path, V, F):

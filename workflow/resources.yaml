@@ -15,10 +15,9 @@ align: {threads: 1, mem_mb: 512, runtime: 5}
 lift_matches: {threads: 1, mem_mb: 768, runtime: 5}
 cone_selection: {threads: 1, mem_mb: 512, runtime: 5}
 cut_slim: {threads: 1, mem_mb: 512, runtime: 5}
-# overfit-fA/fB (defaults: 500 iterations, 16..64 feature grid): 484 MB peak RSS, 91-114 s per side on
+# overfit, either side (defaults: 500 iterations, 16..64 feature grid): 484 MB peak RSS, 91-114 s per side on
 # 2 loaded cores (bench/bench_surface.py, FAUST tr_reg_002 -> tr_reg_007); same rule as above.
-overfit_fA: {threads: 1, mem_mb: 768, runtime: 6}
-overfit_fB: {threads: 1, mem_mb: 768, runtime: 6}
+overfit: {threads: 1, mem_mb: 768, runtime: 6}
 distill_map: {threads: 1, mem_mb: 768, runtime: 31}
 refine_map: {threads: 1, mem_mb: 1024, runtime: 20}
 baseline_zoomout: {threads: 1, mem_mb: 512, runtime: 5}

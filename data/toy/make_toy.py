@@ -12,10 +12,9 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # runnable from a checkout without installing
 
-from nssm.errors import NssmError  # noqa: E402
-from nssm.toy import make_toy_pair, write_toy_pair  # noqa: E402
+from nssm.errors import NssmError
+from nssm.data.toy import make_toy_pair, write_toy_pair
 
 
 def main(argv=None) -> int:

@@ -12,10 +12,11 @@ if str(REPO) not in sys.path:
 from snakemake.exceptions import WorkflowError
 from snakemake.jobs import Job as _SnakemakeJob
 
+from nssm import catalog
 from nssm.artifact import damage, file_sha256, remove_stale_temporaries
-from nssm.baseline_bim import bim_maps_path, dataset_baselines, stored_result_baselines
+from nssm.baselines.bim import bim_maps_path, dataset_baselines, stored_result_baselines
 from nssm.config import run_datasets, stage_params, to_flags, validate_config
-from nssm.datasets import adapter, read_pairs
+from nssm.data.datasets import adapter, read_pairs
 from nssm.errors import NssmError
 from nssm.provenance import code_fingerprint
 from nssm.resources import load_table, rule_resources
@@ -162,6 +163,20 @@ def flags(section):
     return lambda wildcards: to_flags(stage_params(config, section, wildcards.dataset))
 
 
+def stage(stage_id):
+    """The params every stage rule has: the stage's script, its code fingerprint (an edit reruns it) and
+    its config section's parameters as flags (none for a stage without a section, e.g. baseline-zoomout)."""
+    section = catalog.STAGE_BY_ID[stage_id].module
+    return {"script": stage_script(stage_id), "code": code(stage_id),
+            "flags": flags(section) if section in config else ""}
+
+
+def stage_shell(args, out="--out {output.artifact}"):
+    """The command of every stage rule: its script with the rule's files and options (``args``), the output,
+    the parameters, the thread budget, stdout and stderr to the job's log."""
+    return " ".join(filter(None, ("{PYTHON} {params.script}", args, out, "{params.flags} --threads {threads} > {log} 2>&1")))
+
+
 def dataset_root(dataset):
     return _repo_path(config["datasets"][dataset]["root"])
 
@@ -206,6 +221,11 @@ def shape_file(stage, which):
         return f"{RES}/{wildcards.dataset}/shapes/{shape}/{stage}.h5"
 
     return get
+
+
+def for_side(pattern, side):
+    """An upstream per-side output (``rules.cut_slim.output.artifact``: ``.../cut-slim-{side}.h5``) for one side."""
+    return str(pattern).replace("{side}", side)
 
 
 def side_shape_file(stage):

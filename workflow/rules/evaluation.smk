@@ -1,30 +1,22 @@
 # Baselines and evaluation. Every method's map is scored by the same evaluate stage.
 
-# method -> (stage that writes its dense maps, artifact file name in the pair folder). nssm is our final
-# map: refine-map's where refine_map.enabled (the default), else distill-map's; nssm_distill is
-# distill-map's map before the refinement (only where refine-map runs).
-MAP_SOURCES = {
-    "nssm": ("refine-map", "refine-map.h5"),
-    "nssm_distill": ("distill-map", "distill-map.h5"),
-    "zoomout": ("baseline-zoomout", "baseline-zoomout.h5"),
-    "zoomout_paper": ("baseline-zoomout", "baseline-zoomout_paper.h5"),
-    "icp": ("baseline-icp", "baseline-icp.h5"),
-    "bim": ("baseline-bim", "baseline-bim.h5"),
-}
+# The methods (ours and the baselines), the stage that writes each one's dense maps and its file:
+# nssm.catalog.METHODS. nssm is our final map: refine-map's where refine_map.enabled (the default),
+# else distill-map's; nssm_distill is distill-map's map before the refinement.
 
 
 def refine_enabled(dataset):
-    return stage_params(config, "refine_map", dataset)["enabled"]
+    return catalog.refine_enabled(config, dataset)
 
 
 def map_source(dataset, method):
-    if method == "nssm" and not refine_enabled(dataset):
-        return MAP_SOURCES["nssm_distill"]
-    return MAP_SOURCES[method]
+    """(stage that wrote the method's dense maps, its file name in the pair folder)."""
+    m = catalog.method_source(method, refine_enabled(dataset))
+    return m.map_stage, m.map_file
 
 
 def our_methods(dataset):
-    return ["nssm", "nssm_distill"] if refine_enabled(dataset) else ["nssm"]
+    return catalog.our_methods(refine_enabled(dataset))
 
 
 def dataset_methods(dataset):
@@ -60,7 +52,7 @@ def all_our_outputs():
 
 
 wildcard_constraints:
-    method="|".join(MAP_SOURCES),
+    method="|".join(catalog.METHOD_BY_NAME),
 
 
 # zoomout: pyFM's README quick start (the strongest setting); zoomout_paper: as the NSSM paper ran it.
@@ -77,8 +69,7 @@ rule baseline_zoomout:
     wildcard_constraints:
         variant="|_paper",
     params:
-        code=code("baseline-zoomout"),
-        script=stage_script("baseline-zoomout"),
+        **stage("baseline-zoomout"),
         preset=lambda wildcards: ZOOMOUT_PRESET[wildcards.variant],
     log:
         LOGS + "/pairs/{src}/{tgt}/baseline-zoomout{variant}.log",
@@ -88,21 +79,20 @@ rule baseline_zoomout:
     resources:
         **resources_of("baseline_zoomout"),
     shell:
-        "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --preset {params.preset}"
-        " --out {output.artifact} --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--intake-a {input.intake_a} --intake-b {input.intake_b} --preset {params.preset}"
+        )
 
 
 rule baseline_icp:
     input:
         intake_a=shape_file("intake", "src"),
         intake_b=shape_file("intake", "tgt"),
-        align=PAIR_DIR + "/align.h5",
+        align=rules.align.output.artifact,
     output:
         artifact=PAIR_DIR + "/baseline-icp.h5",
     params:
-        flags=flags("baseline_icp"),
-        code=code("baseline-icp"),
-        script=stage_script("baseline-icp"),
+        **stage("baseline-icp"),
     log:
         LOGS + "/pairs/{src}/{tgt}/baseline-icp.log",
     benchmark:
@@ -111,8 +101,9 @@ rule baseline_icp:
     resources:
         **resources_of("baseline_icp"),
     shell:
-        "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --align {input.align}"
-        " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--intake-a {input.intake_a} --intake-b {input.intake_b} --align {input.align}"
+        )
 
 
 def get_bim_archive(wildcards):
@@ -129,8 +120,7 @@ rule baseline_bim:
     output:
         artifact=PAIR_DIR + "/baseline-bim.h5",
     params:
-        code=code("baseline-bim"),
-        script=stage_script("baseline-bim"),
+        **stage("baseline-bim"),
     log:
         LOGS + "/pairs/{src}/{tgt}/baseline-bim.log",
     benchmark:
@@ -139,8 +129,10 @@ rule baseline_bim:
     resources:
         **resources_of("baseline_bim"),
     shell:
-        "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --archive {input.archive}"
-        " --src {wildcards.src} --tgt {wildcards.tgt} --out {output.artifact} --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--intake-a {input.intake_a} --intake-b {input.intake_b} --archive {input.archive} "
+            "--src {wildcards.src} --tgt {wildcards.tgt}"
+        )
 
 
 def get_map(wildcards):
@@ -156,9 +148,7 @@ rule evaluate:
     output:
         artifact=PAIR_DIR + "/evaluate-{method}.h5",
     params:
-        flags=flags("evaluate"),
-        code=code("evaluate"),
-        script=stage_script("evaluate"),
+        **stage("evaluate"),
         map_stage=lambda wildcards: map_source(wildcards.dataset, wildcards.method)[0],
         adapter=lambda wildcards: config["datasets"][wildcards.dataset]["adapter"],
         root=lambda wildcards: str(dataset_root(wildcards.dataset)),
@@ -170,7 +160,8 @@ rule evaluate:
     resources:
         **resources_of("evaluate"),
     shell:
-        "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --map {input.map}"
-        " --map-stage {params.map_stage} --adapter {params.adapter} --dataset-root {params.root}"
-        " --src {wildcards.src} --tgt {wildcards.tgt} --method {wildcards.method} --out {output.artifact} {params.flags}"
-        " --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--intake-a {input.intake_a} --intake-b {input.intake_b} --map {input.map} "
+            "--map-stage {params.map_stage} --adapter {params.adapter} --dataset-root {params.root} "
+            "--src {wildcards.src} --tgt {wildcards.tgt} --method {wildcards.method}"
+        )

@@ -1,6 +1,6 @@
 # Export: every pair's final map (map_source(dataset, "nssm"): refine-map's, or distill-map's with
 # refine_map.enabled false) in the input files' own numbering, as files a user opens without nssm
-# (nssm/export.py): results/<dataset>/pairs/<src>/<tgt>/export/. The `maps` target builds them for the
+# (nssm/maps/export.py): results/<dataset>/pairs/<src>/<tgt>/export/. The `maps` target builds them for the
 # pairs of `run`; `all` also builds them for the datasets without ground truth (adapter files), which
 # have no evaluations.
 
@@ -47,8 +47,7 @@ rule export_map:
         npz=EXPORT_DIR + "/map.npz",
         readme=EXPORT_DIR + "/README.txt",
     params:
-        code=code("export-map"),
-        script=stage_script("export-map"),
+        **stage("export-map"),
         map_stage=lambda wildcards: map_source(wildcards.dataset, "nssm")[0],
         mesh_a=lambda wildcards: pair_mesh_path(wildcards, "src"),
         mesh_b=lambda wildcards: pair_mesh_path(wildcards, "tgt"),
@@ -61,9 +60,12 @@ rule export_map:
     resources:
         **resources_of("export_map"),
     shell:
-        "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --map {input.map}"
-        " --map-stage {params.map_stage} --mesh-a {params.mesh_a} --mesh-b {params.mesh_b}"
-        " --out-dir {params.out_dir} --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--intake-a {input.intake_a} --intake-b {input.intake_b} --map {input.map} "
+            "--map-stage {params.map_stage} --mesh-a {params.mesh_a} --mesh-b {params.mesh_b} "
+            "--out-dir {params.out_dir}",
+            out=None
+        )
 
 
 def dataset_exports(dataset):

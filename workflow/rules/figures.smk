@@ -19,8 +19,8 @@ rule pair_figures:
         intake_a=shape_file("intake", "src"),
         intake_b=shape_file("intake", "tgt"),
         cones=rules.cone_selection.output.artifact,
-        cut_a=PAIR_DIR + "/cut-slim-A.h5",
-        cut_b=PAIR_DIR + "/cut-slim-B.h5",
+        cut_a=for_side(rules.cut_slim.output.artifact, "A"),
+        cut_b=for_side(rules.cut_slim.output.artifact, "B"),
         map=lambda wildcards: f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/"
         + map_source(wildcards.dataset, "nssm")[1],
     output:
@@ -32,8 +32,7 @@ rule pair_figures:
         transfer_a=FIGURES_DIR + "/transfer_A.ply",
         transfer_b=FIGURES_DIR + "/transfer_B.ply",
     params:
-        code=code("figures"),
-        script=stage_script("figures"),
+        **stage("pair-figures"),
         out_dir=lambda wildcards, output: str(Path(output.transfer).parent),
     log:
         LOGS + "/pairs/{src}/{tgt}/figures.log",
@@ -43,6 +42,8 @@ rule pair_figures:
     resources:
         **resources_of("pair_figures"),
     shell:
-        "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --cones {input.cones}"
-        " --cut-a {input.cut_a} --cut-b {input.cut_b} --map {input.map} --out-dir {params.out_dir}"
-        " --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--intake-a {input.intake_a} --intake-b {input.intake_b} --cones {input.cones} "
+            "--cut-a {input.cut_a} --cut-b {input.cut_b} --map {input.map} --out-dir {params.out_dir}",
+            out=None
+        )

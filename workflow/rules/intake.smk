@@ -6,9 +6,7 @@ rule intake:
     params:
         mesh=mesh_path,
         mesh_sha256=mesh_checksum,  # a changed file or root reruns intake, whatever its mtime
-        flags=flags("intake"),
-        code=code("intake"),
-        script=stage_script("intake"),
+        **stage("intake"),
     log:
         LOGS + "/shapes/{shape}/intake.log",
     benchmark:
@@ -17,4 +15,6 @@ rule intake:
     resources:
         **resources_of("intake"),
     shell:
-        "{PYTHON} {params.script} --mesh {params.mesh} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--mesh {params.mesh}"
+        )

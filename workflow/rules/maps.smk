@@ -1,44 +1,25 @@
 # Neural surfaces of both sides, then the distilled seamless map.
 
 
-rule overfit_fA:
+rule overfit:
+    # one rule for both sides: overfit-fA.h5 (f_A) and overfit-fB.h5 (f_B)
     input:
-        cut=PAIR_DIR + "/cut-slim-A.h5",
+        cut=rules.cut_slim.output.artifact,
     output:
-        artifact=PAIR_DIR + "/overfit-fA.h5",
+        artifact=PAIR_DIR + "/overfit-f{side}.h5",
     params:
-        flags=flags("overfit"),
-        code=code("overfit-fA"),
-        script=stage_script("overfit-fA"),
+        **stage("overfit"),
     log:
-        LOGS + "/pairs/{src}/{tgt}/overfit-fA.log",
+        LOGS + "/pairs/{src}/{tgt}/overfit-f{side}.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/overfit-fA.tsv"
-    threads: threads_of("overfit_fA")
+        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/overfit-f{side}.tsv"
+    threads: threads_of("overfit")
     resources:
-        **resources_of("overfit_fA"),
+        **resources_of("overfit"),
     shell:
-        "{PYTHON} {params.script} --cut {input.cut} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
-
-
-rule overfit_fB:
-    input:
-        cut=PAIR_DIR + "/cut-slim-B.h5",
-    output:
-        artifact=PAIR_DIR + "/overfit-fB.h5",
-    params:
-        flags=flags("overfit"),
-        code=code("overfit-fB"),
-        script=stage_script("overfit-fB"),
-    log:
-        LOGS + "/pairs/{src}/{tgt}/overfit-fB.log",
-    benchmark:
-        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/overfit-fB.tsv"
-    threads: threads_of("overfit_fB")
-    resources:
-        **resources_of("overfit_fB"),
-    shell:
-        "{PYTHON} {params.script} --cut {input.cut} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--cut {input.cut} --side {wildcards.side}"
+        )
 
 
 def neural_surfaces(wildcards):
@@ -61,15 +42,13 @@ def surface_args(wildcards, input):
 rule distill_map:
     input:
         unpack(neural_surfaces),
-        cut_a=PAIR_DIR + "/cut-slim-A.h5",
-        cut_b=PAIR_DIR + "/cut-slim-B.h5",
+        cut_a=for_side(rules.cut_slim.output.artifact, "A"),
+        cut_b=for_side(rules.cut_slim.output.artifact, "B"),
         matches=rules.lift_matches.output.artifact,
     output:
         artifact=PAIR_DIR + "/distill-map.h5",
     params:
-        flags=flags("distill_map"),
-        code=code("distill-map"),
-        script=stage_script("distill-map"),
+        **stage("distill-map"),
         surface_args=surface_args,
     log:
         LOGS + "/pairs/{src}/{tgt}/distill-map.log",
@@ -79,26 +58,25 @@ rule distill_map:
     resources:
         **resources_of("distill_map"),
     shell:
-        "{PYTHON} {params.script} --cut-a {input.cut_a} --cut-b {input.cut_b} --matches {input.matches}"
-        " {params.surface_args} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--cut-a {input.cut_a} --cut-b {input.cut_b} --matches {input.matches} {params.surface_args}"
+        )
 
 
 rule refine_map:
     # ZoomOut from our map, checked per direction, then h distilled again from distill-map's weights
-    # (nssm/stage_refine.py); in the DAG where refine_map.enabled (the default).
+    # (nssm/stages/refine_map.py); in the DAG where refine_map.enabled (the default).
     input:
         unpack(neural_surfaces),
         intake_a=shape_file("intake", "src"),
         intake_b=shape_file("intake", "tgt"),
-        cut_a=PAIR_DIR + "/cut-slim-A.h5",
-        cut_b=PAIR_DIR + "/cut-slim-B.h5",
+        cut_a=for_side(rules.cut_slim.output.artifact, "A"),
+        cut_b=for_side(rules.cut_slim.output.artifact, "B"),
         distill=rules.distill_map.output.artifact,
     output:
         artifact=PAIR_DIR + "/refine-map.h5",
     params:
-        flags=flags("refine_map"),
-        code=code("refine-map"),
-        script=stage_script("refine-map"),
+        **stage("refine-map"),
         surface_args=lambda wildcards, input: f"--surface-b {input.surface_b}" if "surface_b" in input.keys() else "",
     log:
         LOGS + "/pairs/{src}/{tgt}/refine-map.log",
@@ -108,6 +86,7 @@ rule refine_map:
     resources:
         **resources_of("refine_map"),
     shell:
-        "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --cut-a {input.cut_a}"
-        " --cut-b {input.cut_b} --distill {input.distill} {params.surface_args} --out {output.artifact}"
-        " {params.flags} --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--intake-a {input.intake_a} --intake-b {input.intake_b} --cut-a {input.cut_a} "
+            "--cut-b {input.cut_b} --distill {input.distill} {params.surface_args}"
+        )

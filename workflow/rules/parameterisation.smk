@@ -9,9 +9,7 @@ rule cone_selection:
     output:
         artifact=PAIR_DIR + "/cone-selection.h5",
     params:
-        flags=flags("cone_selection"),
-        code=code("cone-selection"),
-        script=stage_script("cone-selection"),
+        **stage("cone-selection"),
     log:
         LOGS + "/pairs/{src}/{tgt}/cone-selection.log",
     benchmark:
@@ -20,8 +18,9 @@ rule cone_selection:
     resources:
         **resources_of("cone_selection"),
     shell:
-        "{PYTHON} {params.script} --intake-a {input.intake_a} --intake-b {input.intake_b} --matches {input.matches}"
-        " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--intake-a {input.intake_a} --intake-b {input.intake_b} --matches {input.matches}"
+        )
 
 
 rule cut_slim:
@@ -31,9 +30,7 @@ rule cut_slim:
     output:
         artifact=PAIR_DIR + "/cut-slim-{side}.h5",
     params:
-        flags=flags("cut_slim"),
-        code=code("cut-slim"),
-        script=stage_script("cut-slim"),
+        **stage("cut-slim"),
     log:
         LOGS + "/pairs/{src}/{tgt}/cut-slim-{side}.log",
     benchmark:
@@ -42,5 +39,6 @@ rule cut_slim:
     resources:
         **resources_of("cut_slim"),
     shell:
-        "{PYTHON} {params.script} --intake {input.intake} --cones {input.cones} --side {wildcards.side}"
-        " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--intake {input.intake} --cones {input.cones} --side {wildcards.side}"
+        )

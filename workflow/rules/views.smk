@@ -8,9 +8,7 @@ rule render_views:
     output:
         artifact=SHAPE_DIR + "/render-views.h5",
     params:
-        flags=flags("render_views"),
-        code=code("render-views"),
-        script=stage_script("render-views"),
+        **stage("render-views"),
     log:
         LOGS + "/shapes/{shape}/render-views.log",
     benchmark:
@@ -19,7 +17,9 @@ rule render_views:
     resources:
         **resources_of("render_views"),
     shell:
-        "{PYTHON} {params.script} --intake {input.intake} --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--intake {input.intake}"
+        )
 
 
 rule vit_features:
@@ -29,9 +29,7 @@ rule vit_features:
     output:
         artifact=SHAPE_DIR + "/vit-features.h5",
     params:
-        flags=flags("vit_features"),
-        code=code("vit-features"),
-        script=stage_script("vit-features"),
+        **stage("vit-features"),
     log:
         LOGS + "/shapes/{shape}/vit-features.log",
     benchmark:
@@ -40,8 +38,9 @@ rule vit_features:
     resources:
         **resources_of("vit_features"),
     shell:
-        "{PYTHON} {params.script} --views {input.views} --intake {input.intake} --out {output.artifact}"
-        " {params.flags} --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--views {input.views} --intake {input.intake}"
+        )
 
 
 rule align:
@@ -53,9 +52,7 @@ rule align:
     output:
         artifact=PAIR_DIR + "/align.h5",
     params:
-        flags=flags("align"),
-        code=code("align"),
-        script=stage_script("align"),
+        **stage("align"),
     log:
         LOGS + "/pairs/{src}/{tgt}/align.log",
     benchmark:
@@ -64,9 +61,10 @@ rule align:
     resources:
         **resources_of("align"),
     shell:
-        "{PYTHON} {params.script} --features-a {input.features_a} --features-b {input.features_b}"
-        " --intake-a {input.intake_a} --intake-b {input.intake_b}"
-        " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--features-a {input.features_a} --features-b {input.features_b} --intake-a {input.intake_a} "
+            "--intake-b {input.intake_b}"
+        )
 
 
 rule lift_matches:
@@ -81,10 +79,8 @@ rule lift_matches:
     output:
         artifact=PAIR_DIR + "/lift-matches.h5",
     params:
-        flags=flags("lift_matches"),
         saliency=lambda wildcards: stage_params(config, "vit_features", wildcards.dataset)["saliency_threshold"],
-        code=code("lift-matches"),
-        script=stage_script("lift-matches"),
+        **stage("lift-matches"),
     log:
         LOGS + "/pairs/{src}/{tgt}/lift-matches.log",
     benchmark:
@@ -93,7 +89,8 @@ rule lift_matches:
     resources:
         **resources_of("lift_matches"),
     shell:
-        "{PYTHON} {params.script} --views-a {input.views_a} --views-b {input.views_b}"
-        " --features-a {input.features_a} --features-b {input.features_b} --intake-a {input.intake_a}"
-        " --intake-b {input.intake_b} --align {input.align} --saliency-threshold {params.saliency}"
-        " --out {output.artifact} {params.flags} --threads {threads} > {log} 2>&1"
+        stage_shell(
+            "--views-a {input.views_a} --views-b {input.views_b} --features-a {input.features_a} "
+            "--features-b {input.features_b} --intake-a {input.intake_a} --intake-b {input.intake_b} "
+            "--align {input.align} --saliency-threshold {params.saliency}"
+        )

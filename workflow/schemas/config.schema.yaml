@@ -572,8 +572,8 @@ properties:
     description: >
       Spectral refinement of our map (per pair, after distill-map): ZoomOut (pyFM) started from
       distill-map's dense maps, each direction checked without ground truth, then h distilled again
-      from distill-map's weights with the refined vertex correspondences as matches (nssm/refine.py,
-      nssm/stage_refine.py). The method nssm is this stage's map when enabled, nssm_distill the map
+      from distill-map's weights with the refined vertex correspondences as matches (nssm/maps/refine.py,
+      nssm/stages/refine_map.py). The method nssm is this stage's map when enabled, nssm_distill the map
       before it.
     properties:
       enabled:

@@ -1,0 +1,1 @@
+"""Map quality against ground truth: geodesic errors, bijectivity, inversions."""

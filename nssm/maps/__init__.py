@@ -1,0 +1,1 @@
+"""Maps between the squares and the surfaces: neural surfaces, distillation of h, refinement, export."""

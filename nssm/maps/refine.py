@@ -1,0 +1,154 @@
+"""Spectral refinement of a dense map (the refine-map stage's algorithm).
+
+Our distilled map is seamless, bijective and correctly oriented (it never swaps left and right),
+but its accuracy is bounded by the fuzzy matches it was distilled from. ZoomOut (Melzi et al.
+2019) is accurate on near-isometric pairs but, started from descriptors alone, swaps left and
+right on a third of the FAUST pairs. Started from *our* map it inherits our orientation:
+
+1. our dense map A -> B (and B -> A) as a sparse pull-back matrix ``Pi (n_A, n_B)`` (barycentric
+   rows), and from it the functional map ``C = Phi_A^T M_A Pi Phi_B`` at ``k_init`` eigenfunctions;
+2. ZoomOut from ``k_init`` to ``k_final`` (pyFM's ``zoomout_refine``: alternate pointwise map and
+   functional map, growing the basis by ``step``), in both directions;
+3. a per-pair check that needs no ground truth (:func:`accept_refinement`): the refined map must
+   not reverse orientation (the 3D inversion test of :func:`nssm.evaluation.metrics.inversions`) nor move far
+   from our map (mean displacement, on B, in sqrt(area) units). Where it fails, our map is kept.
+
+The refined vertex correspondences then become the matches of a second, warm-started
+distillation (:mod:`nssm.stages.refine_map`), so the final map is again seamless and bijective.
+
+pyFM (``pyfmaps``) does the Laplace-Beltrami bases and the ZoomOut iterations; it is the library
+the baseline uses too, so both sides of the comparison share one implementation.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from nssm.evaluation.metrics import inversions, vertex_map_to_dense
+from nssm.geometry.triangles import barycentric_interpolate, face_areas
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class RefineParams:
+    """``k_init``: eigenfunctions of the functional map read off our map; ``k_final``: after ZoomOut
+    (``step`` per iteration); ``max_inv_increase``: largest allowed rise of the 3D inversion fraction
+    over our map's; ``max_displacement``: largest allowed mean distance (sqrt(area) of B) between a
+    vertex's image under our map and under the refined one."""
+
+    k_init: int = 20
+    k_final: int = 100
+    step: int = 4
+    max_inv_increase: float = 0.05
+    max_displacement: float = 0.1
+
+
+def pullback_matrix(face: np.ndarray, bary: np.ndarray, F_target: np.ndarray, n_target: int) -> sp.csr_matrix:
+    """``(n_src, n_target)`` sparse: row i holds the barycentric weights of vertex i's image."""
+    face = np.asarray(face, np.int64)
+    rows = np.repeat(np.arange(len(face)), 3)
+    cols = np.asarray(F_target, np.int64)[face].ravel()
+    return sp.csr_matrix((np.asarray(bary, np.float64).ravel(), (rows, cols)), shape=(len(face), n_target))
+
+
+def spectral_mesh(V: np.ndarray, F: np.ndarray, k: int):
+    """A pyFM ``TriMesh`` with ``k`` Laplace-Beltrami eigenpairs (cotangent Laplacian, lumped mass)."""
+    from pyFM.mesh import TriMesh
+
+    mesh = TriMesh(np.asarray(V, np.float64), np.asarray(F, np.int64))
+    mesh.process(k=k, intrinsic=False, verbose=False)
+    return mesh
+
+
+def zoomout_from_map(mesh_src, mesh_tgt, pullback: sp.csr_matrix, params: RefineParams) -> np.ndarray:
+    """ZoomOut started from a dense map src -> tgt (``pullback (n_src, n_tgt)``); returns the refined
+    vertex map ``(n_src,) int64`` (ids on the target)."""
+    from pyFM.refine.zoomout import zoomout_refine
+
+    k0 = params.k_init
+    phi_s, phi_t = mesh_src.eigenvectors, mesh_tgt.eigenvectors
+    # pyFM's FM_12 maps functions of mesh1 (here: the target) to mesh2 (the source).
+    fm = phi_s[:, :k0].T @ (mesh_src.A @ (pullback @ phi_t[:, :k0]))
+    nit = max(0, (params.k_final - k0) // params.step)
+    _, p2p = zoomout_refine(fm, phi_t, phi_s, nit=nit, step=params.step, A2=mesh_src.A, return_p2p=True,
+                            verbose=False)
+    return np.asarray(p2p, np.int64)
+
+
+def mean_displacement(V_t, F_t, old_map, new_map) -> float:
+    """Mean Euclidean distance between the images of every source vertex under two dense maps, in
+    units of sqrt(area) of the target."""
+    p_old = barycentric_interpolate(V_t, F_t, *old_map)
+    p_new = barycentric_interpolate(V_t, F_t, *new_map)
+    return float(np.linalg.norm(p_old - p_new, axis=1).mean() / np.sqrt(face_areas(V_t, F_t).sum()))
+
+
+def accept_refinement(inv_old: float, inv_new: float, displacement: float, params: RefineParams) -> tuple[bool, str]:
+    """The ground-truth-free check of one direction; ``(accepted, reason)``."""
+    if inv_new > inv_old + params.max_inv_increase:
+        return False, f"inversions rose from {inv_old:.3f} to {inv_new:.3f} (orientation reversed?)"
+    if displacement > params.max_displacement:
+        return False, f"moved {displacement:.3f} sqrt(area) from our map (more than {params.max_displacement})"
+    return True, "accepted"
+
+
+def refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams = RefineParams()) -> dict:
+    """Refine both directions of our map (see the module docstring).
+
+    ``map_ab = (face (n_A,) int64, bary (n_A,3))`` on B's faces, ``map_ba`` on A's. Returns a dict:
+    ``vertex_ab (n_A,) int64`` / ``vertex_ba (n_B,)``: the refined vertex maps (our map's nearest
+    vertex where a direction was rejected); ``accepted_ab`` / ``accepted_ba`` bool and
+    ``reason_ab`` / ``reason_ba``; ``inv_*_before/after``, ``displacement_*``, ``seconds``.
+    """
+    t0 = time.perf_counter()
+    VA, VB = np.asarray(VA, np.float64), np.asarray(VB, np.float64)
+    FA, FB = np.asarray(FA, np.int64), np.asarray(FB, np.int64)
+    k = max(params.k_final, params.k_init) + params.step
+    mesh_a, mesh_b = spectral_mesh(VA, FA, k), spectral_mesh(VB, FB, k)
+    out = {}
+    for tag, (ms, mt, Vs, Fs, Vt, Ft, dense) in {
+        "ab": (mesh_a, mesh_b, VA, FA, VB, FB, map_ab),
+        "ba": (mesh_b, mesh_a, VB, FB, VA, FA, map_ba),
+    }.items():
+        dense = (np.asarray(dense[0], np.int64), np.asarray(dense[1], np.float64))
+        pull = pullback_matrix(*dense, Ft, len(Vt))
+        vmap = zoomout_from_map(ms, mt, pull, params)
+        refined = vertex_map_to_dense(vmap, len(Vt), Ft)
+        inv_old = inversions(Fs, Vt, Ft, dense).inv
+        inv_new = inversions(Fs, Vt, Ft, refined).inv
+        disp = mean_displacement(Vt, Ft, dense, refined)
+        ok, reason = accept_refinement(inv_old, inv_new, disp, params)
+        if not ok:
+            vmap = nearest_vertex(Vt, Ft, dense)
+        log.info("refine %s: inv %.4f -> %.4f, displacement %.4f: %s", tag, inv_old, inv_new, disp, reason)
+        out.update({f"vertex_{tag}": vmap, f"accepted_{tag}": ok, f"reason_{tag}": reason,
+                    f"inv_{tag}_before": inv_old, f"inv_{tag}_after": inv_new, f"displacement_{tag}": disp})
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def nearest_vertex(V_t, F_t, dense) -> np.ndarray:
+    """``(n,) int64``: the corner with the largest barycentric weight of each mapped point."""
+    face, bary = dense
+    return np.asarray(F_t, np.int64)[np.asarray(face, np.int64), np.argmax(bary, axis=1)]
+
+
+def vertex_matches(vertex_ab: np.ndarray, vertex_ba: np.ndarray, FA: np.ndarray, FB: np.ndarray,
+                   use_ab: bool = True, use_ba: bool = True) -> dict:
+    """Matches (src on A, tgt on B, as face + one-hot barycentric) from vertex maps A -> B and B -> A."""
+    nA, nB = len(vertex_ab), len(vertex_ba)
+    src, tgt = [], []
+    if use_ab:
+        src.append(np.arange(nA)), tgt.append(np.asarray(vertex_ab, np.int64))
+    if use_ba:
+        src.append(np.asarray(vertex_ba, np.int64)), tgt.append(np.arange(nB))
+    src, tgt = np.concatenate(src), np.concatenate(tgt)
+    sf, sb = vertex_map_to_dense(src, nA, FA)
+    tf, tb = vertex_map_to_dense(tgt, nB, FB)
+    return {"src_face": sf, "src_bary": sb, "tgt_face": tf, "tgt_bary": tb}

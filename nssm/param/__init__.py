@@ -1,0 +1,1 @@
+"""Seamless parameterisation onto the square: cone selection, cutting to a disk, SLIM."""

@@ -1,0 +1,278 @@
+"""Cone selection: the K=3 most reliable, well separated fuzzy-match pairs.
+
+The paper ("Cones" paragraph) aggregates all fuzzy matches into a sparse face x face count
+matrix ``M``, extracts a bipartite matching, ranks the matched pairs by ``M_ij`` and keeps
+the best pairs that are far apart (mean geodesic distance over the two shapes >= tau).
+
+Choices made here (and why):
+
+* **Matching in both directions.** Hopcroft-Karp (``scipy``'s ``maximum_bipartite_matching``)
+  is unweighted and returns *a* maximum matching, which depends on which side it starts
+  from. Running it on ``M`` and on ``M.T`` and keeping only the pairs both agree on removes
+  pairs that are merely an artefact of the traversal order (upstream does the same).
+* **Geodesics between representative vertices.** Each matched face is represented by its
+  vertex nearest to the face centroid; that vertex is also the cone handed to the cut, so
+  the separation we test is the separation the cut will see. Distances come from the heat
+  method (potpourri3d, robust intrinsic Laplacian): one factorisation per shape and ~ms per
+  source, ~0.4 % from exact geodesics, which is plenty for a threshold test; exact MMP
+  (``igl.exact_geodesic``) costs ~0.5 s per source on 10k faces.
+* **Normalisation by sqrt(area)**, not area (upstream's), so tau is scale-free.
+* Heat distances are not exactly symmetric; separations are measured from the cone accepted
+  first, as in the greedy test.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import maximum_bipartite_matching
+
+from nssm.errors import ConfigError, NssmError
+from nssm.geometry.geodesics import GeodesicSolver
+from nssm.geometry.topology import surface_area
+
+log = logging.getLogger(__name__)
+
+
+class ConeSelectionError(NssmError):
+    """No set of well separated, distinct cones can be extracted from the fuzzy matches."""
+
+
+@dataclass(frozen=True)
+class Cones:
+    """The selected cones; index k of every array is the same cone on both shapes.
+
+    Attributes:
+        vertices_a, vertices_b: ``(K,) int64`` cone vertex ids on A and on B (the vertex of
+            the matched face nearest to its centroid).
+        faces_a, faces_b: ``(K,) int64`` the matched faces the cones come from.
+        counts: ``(K,) int64`` ``M_ij`` of each selected face pair (number of fuzzy matches).
+        separation: ``(K,K) float64`` mean over the two shapes of the geodesic distance
+            between cones, each divided by sqrt(area) of its shape; symmetric, zero diagonal;
+            every off-diagonal entry is >= tau.
+        separation_a, separation_b: ``(K,K) float64`` the same per shape.
+        tau: the separation threshold finally used (lowered from the requested one when
+            needed; see ``tau_requested``).
+        tau_requested: the threshold asked for.
+        centre: index (into the K cones) of the cone nearest to the others
+            (argmin over cones of the max separation to the others): the centre of the cut.
+        n_candidates: number of face pairs on which both matchings agreed.
+    """
+
+    vertices_a: np.ndarray
+    vertices_b: np.ndarray
+    faces_a: np.ndarray
+    faces_b: np.ndarray
+    counts: np.ndarray
+    separation: np.ndarray
+    separation_a: np.ndarray
+    separation_b: np.ndarray
+    tau: float
+    tau_requested: float
+    centre: int
+    n_candidates: int
+
+    @property
+    def tau_lowered(self) -> bool:
+        return self.tau < self.tau_requested
+
+    def min_separation(self) -> float:
+        k = len(self.vertices_a)
+        return float(self.separation[~np.eye(k, dtype=bool)].min())
+
+
+def representative_vertices(V: np.ndarray, F: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """For each face id in ``faces`` ``(k,) int64``: its vertex nearest to the face centroid."""
+    tri = V[F[faces]]  # (k,3,3)
+    centroid = tri.mean(axis=1, keepdims=True)
+    nearest = np.argmin(np.linalg.norm(tri - centroid, axis=2), axis=1)
+    return F[faces, nearest].astype(np.int64)
+
+
+def candidate_pairs(src_face, tgt_face, n_faces_a: int, n_faces_b: int):
+    """Face pairs both bipartite matchings agree on, best first.
+
+    Args:
+        src_face, tgt_face: ``(k,) int64`` face ids of the fuzzy matches on A and B.
+    Returns:
+        ``(faces_a, faces_b, counts)``, each ``(c,) int64``, sorted by decreasing count
+        (ties: by face id on A, for determinism).
+    """
+    src_face = np.asarray(src_face, dtype=np.int64)
+    tgt_face = np.asarray(tgt_face, dtype=np.int64)
+    # duplicate (i,j) entries are summed by the COO->CSR conversion: that is M_ij
+    M = sp.coo_matrix(
+        (np.ones(len(src_face), dtype=np.int64), (src_face, tgt_face)), shape=(n_faces_a, n_faces_b)
+    ).tocsr()
+    M.sum_duplicates()
+    col_of_row = maximum_bipartite_matching(M, perm_type="column")  # A face -> B face
+    row_of_col = maximum_bipartite_matching(M.T.tocsr(), perm_type="column")  # B face -> A face
+    rows = np.flatnonzero(col_of_row >= 0)
+    cols = col_of_row[rows]
+    agree = row_of_col[cols] == rows
+    fa, fb = rows[agree].astype(np.int64), cols[agree].astype(np.int64)
+    counts = np.asarray(M[fa, fb]).ravel().astype(np.int64)
+    order = np.lexsort((fa, -counts))
+    return fa[order], fb[order], counts[order]
+
+
+class _Geodesics:
+    """Heat-method distances from a few source vertices, normalised by sqrt(area), cached."""
+
+    def __init__(self, V, F):
+        # t_coef 1.0 (potpourri3d's default), unlike the evaluation metrics' 0.5 (nssm.evaluation.metrics.T_COEF):
+        # kept so cone selection stays bit-identical; unifying them changes which cones are chosen (left for later).
+        self._solver = GeodesicSolver(V, F, t_coef=1.0)
+        self._norm = 1.0 / np.sqrt(surface_area(V, F))
+        self._cache: dict[int, np.ndarray] = {}
+
+    def from_vertex(self, v: int) -> np.ndarray:
+        v = int(v)
+        if v not in self._cache:
+            self._cache[v] = self._solver.field(v) * self._norm
+        return self._cache[v]
+
+
+def _validate(VA, FA, VB, FB, src_face, tgt_face, n_cones, tau, tau_step, tau_min):
+    if len(src_face) != len(tgt_face):
+        raise ConeSelectionError(f"src_face has {len(src_face)} entries but tgt_face has {len(tgt_face)}")
+    for name, faces, F in (("src_face", src_face, FA), ("tgt_face", tgt_face, FB)):
+        if len(faces) and (faces.min() < 0 or faces.max() >= len(F)):
+            raise ConeSelectionError(
+                f"{name} holds face ids {faces.min()}..{faces.max()} but the mesh has {len(F)} faces"
+            )
+    if n_cones < 2:
+        raise ConfigError(f"n_cones must be >= 2, got {n_cones}")
+    if not (tau > 0 and tau_min > 0 and tau_step > 0 and tau_min <= tau):
+        raise ConfigError(
+            f"need 0 < tau_min <= tau and tau_step > 0 (got tau={tau}, tau_step={tau_step}, tau_min={tau_min}); "
+            "a zero threshold would accept coinciding cones"
+        )
+
+
+def _greedy(fa, fb, va, vb, geo_a, geo_b, tau, n_cones):
+    """Accept candidates in rank order when separated by >= tau from every accepted cone.
+
+    Returns ``(accepted indices, best separation any rejected candidate reached,
+    number rejected because they share a cone vertex with an accepted one)``.
+    """
+    accepted: list[int] = []
+    best_rejected = 0.0
+    n_coincident = 0
+    for k in range(len(fa)):
+        if not accepted:
+            accepted.append(k)
+            continue
+        # a shared vertex means the same cone twice, whatever the (noisy) distance says
+        if any(va[k] == va[j] or vb[k] == vb[j] for j in accepted):
+            n_coincident += 1
+            continue
+        sep = min(0.5 * (geo_a.from_vertex(va[j])[va[k]] + geo_b.from_vertex(vb[j])[vb[k]]) for j in accepted)
+        if sep >= tau:
+            accepted.append(k)
+            if len(accepted) == n_cones:
+                break
+        else:
+            best_rejected = max(best_rejected, sep)
+    return accepted, best_rejected, n_coincident
+
+
+def select_cones(
+    VA: np.ndarray,
+    FA: np.ndarray,
+    VB: np.ndarray,
+    FB: np.ndarray,
+    src_face: np.ndarray,
+    tgt_face: np.ndarray,
+    n_cones: int = 3,
+    tau: float = 0.3,
+    tau_step: float = 0.05,
+    tau_min: float = 0.05,
+) -> Cones:
+    """Select ``n_cones`` corresponding cones on A and B from fuzzy matches.
+
+    Args:
+        VA, FA, VB, FB: the two meshes, ``(n,3) float64`` / ``(m,3) int64``.
+        src_face, tgt_face: ``(k,) int64`` matched face on A and on B for each fuzzy match
+            (the barycentric coordinates are not needed: matches are aggregated per face).
+        tau: required mean normalised geodesic separation between any two cones; when fewer
+            than ``n_cones`` separated candidates exist it is lowered by ``tau_step`` down to
+            ``tau_min`` and the final value is recorded in the result.
+    Raises:
+        ConeSelectionError: fewer than ``n_cones`` candidate pairs, or no separated set even
+            at ``tau_min`` (the message gives the candidate count and best separation).
+        ConfigError: invalid thresholds.
+    """
+    src_face = np.asarray(src_face, dtype=np.int64).ravel()
+    tgt_face = np.asarray(tgt_face, dtype=np.int64).ravel()
+    _validate(VA, FA, VB, FB, src_face, tgt_face, n_cones, tau, tau_step, tau_min)
+
+    fa, fb, counts = candidate_pairs(src_face, tgt_face, len(FA), len(FB))
+    if len(fa) < n_cones:
+        raise ConeSelectionError(
+            f"only {len(fa)} candidate face pair(s) from {len(src_face)} fuzzy matches "
+            f"(on {len(np.unique(src_face))} face(s) of A and {len(np.unique(tgt_face))} of B); "
+            f"{n_cones} cones need at least {n_cones} distinct matched face pairs"
+        )
+    va = representative_vertices(VA, FA, fa)
+    vb = representative_vertices(VB, FB, fb)
+    geo_a, geo_b = _Geodesics(VA, FA), _Geodesics(VB, FB)
+
+    # thresholds tried: tau, tau - step, ..., down to tau_min (inclusive, up to rounding)
+    n_steps = int(np.floor((tau - tau_min) / tau_step + 1e-9))
+    thresholds = [tau - i * tau_step for i in range(n_steps + 1)]
+    if thresholds[-1] > tau_min + 1e-12:
+        thresholds.append(tau_min)
+    for t in thresholds:
+        accepted, best_rejected, n_coincident = _greedy(fa, fb, va, vb, geo_a, geo_b, t, n_cones)
+        if len(accepted) == n_cones:
+            break
+    else:
+        coincide = (
+            f"; {n_coincident} candidate(s) coincide with an accepted cone (same vertex)" if n_coincident else ""
+        )
+        raise ConeSelectionError(
+            f"cannot find {n_cones} cones separated by >= tau_min={tau_min}: {len(fa)} candidate pairs, "
+            f"greedy accepted {len(accepted)}, best separation reached by a rejected candidate "
+            f"{best_rejected:.4f} (normalised geodesic){coincide}"
+        )
+    if t < tau:
+        log.warning("cone separation threshold lowered from %.3f to %.3f", tau, t)
+
+    idx = np.asarray(accepted, dtype=np.int64)
+    sel_a, sel_b = va[idx], vb[idx]
+    # separation of cones i < j measured from the earlier-accepted one as source: exactly the
+    # number the greedy test compared with tau (heat distances are only nearly symmetric)
+    sep_a, sep_b = np.zeros((n_cones, n_cones)), np.zeros((n_cones, n_cones))
+    for i in range(n_cones):
+        for j in range(i + 1, n_cones):
+            sep_a[i, j] = sep_a[j, i] = geo_a.from_vertex(sel_a[i])[sel_a[j]]
+            sep_b[i, j] = sep_b[j, i] = geo_b.from_vertex(sel_b[i])[sel_b[j]]
+    sep = 0.5 * (sep_a + sep_b)
+    # defensive: distinct faces are guaranteed by the matching, distinct vertices by _greedy
+    if len(np.unique(sel_a)) < n_cones or len(np.unique(sel_b)) < n_cones:
+        raise ConeSelectionError(f"selected cones coincide: vertices on A {sel_a}, on B {sel_b}")
+    centre = int(np.argmin(sep.max(axis=1)))
+
+    def frozen(a):
+        a = np.ascontiguousarray(a)
+        a.setflags(write=False)
+        return a
+
+    return Cones(
+        vertices_a=frozen(sel_a),
+        vertices_b=frozen(sel_b),
+        faces_a=frozen(fa[idx]),
+        faces_b=frozen(fb[idx]),
+        counts=frozen(counts[idx]),
+        separation=frozen(sep),
+        separation_a=frozen(sep_a),
+        separation_b=frozen(sep_b),
+        tau=float(t),
+        tau_requested=float(tau),
+        centre=centre,
+        n_candidates=int(len(fa)),
+    )

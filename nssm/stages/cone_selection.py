@@ -1,0 +1,85 @@
+"""cone-selection (per pair): three corresponding, well separated cones from the fuzzy matches, by
+bipartite matching on the face x face count matrix.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from nssm.layout import Field, Layout
+from nssm.cli import Context, StageSpec
+
+log = logging.getLogger(__name__)
+
+SPEC = StageSpec(
+    id="cone-selection", section="cone_selection", inputs={"intake_a": "intake artifact of A", "intake_b": "intake artifact of B", "matches": "lift-matches artifact of the pair"}, outputs={"out": "cone-selection artifact (.h5)"},
+    doc=__doc__,
+)
+
+LAYOUTS = (
+    Layout(
+        stage="cone-selection",
+        doc=(
+            "One per pair. Three corresponding cones: pairs of faces agreed on by maximum bipartite matching of the "
+            "face x face count matrix in both directions, ranked by count, accepted greedily when their mean "
+            "geodesic separation (heat method, / sqrt(area)) to every accepted cone is at least tau. Cone k is "
+            "vertex `vertices_a[k]` on A and `vertices_b[k]` on B (the vertex of the matched face nearest its centroid)."
+        ),
+        fields=(
+            Field("vertices_a", "int64", (3,), "cone vertices on A"),
+            Field("vertices_b", "int64", (3,), "cone vertices on B"),
+            Field("faces_a", "int64", (3,), "the matched faces of A they come from"),
+            Field("faces_b", "int64", (3,), "the matched faces of B"),
+            Field("counts", "int64", (3,), "number of fuzzy matches between the two faces"),
+            Field("separation", "float64", (3, 3), "mean of the two shapes' normalised geodesic distances"),
+            Field("separation_a", "float64", (3, 3), "on A"),
+            Field("separation_b", "float64", (3, 3), "on B"),
+        ),
+        attrs=(
+            ("centre", "index of the cone that becomes the centre of the cut"),
+            ("tau", "separation threshold finally used"),
+            ("tau_requested", "configured threshold"),
+            ("tau_lowered", "whether tau had to be lowered"),
+            ("n_candidates", "agreed candidate pairs"),
+        ),
+    ),
+)
+
+
+def run(inputs: dict, out: Path, params: dict, ctx: Context):
+
+    intake_a, intake_b, matches_path = inputs["intake_a"], inputs["intake_b"], inputs["matches"]
+    out_path, code_fingerprint = out, ctx.fingerprint
+    from nssm.artifact import read_artifact, write_artifact
+    from nssm.param.cones import select_cones
+
+    clock = ctx.clock
+    a = read_artifact(intake_a, "intake", fields=["vertices", "faces"])
+    b = read_artifact(intake_b, "intake", fields=["vertices", "faces"])
+    m = read_artifact(matches_path, "lift-matches", fields=["src_face", "tgt_face"])
+    cones = select_cones(a["vertices"], a["faces"], b["vertices"], b["faces"], m["src_face"], m["tgt_face"],
+                         n_cones=params["n_cones"], tau=params["tau"], tau_step=params["tau_step"],
+                         tau_min=params["tau_min"])
+    arrays = {
+        "vertices_a": np.asarray(cones.vertices_a, dtype=np.int64),
+        "vertices_b": np.asarray(cones.vertices_b, dtype=np.int64),
+        "faces_a": np.asarray(cones.faces_a, dtype=np.int64),
+        "faces_b": np.asarray(cones.faces_b, dtype=np.int64),
+        "counts": np.asarray(cones.counts, dtype=np.int64),
+        "separation": np.asarray(cones.separation, dtype=np.float64),
+        "separation_a": np.asarray(cones.separation_a, dtype=np.float64),
+        "separation_b": np.asarray(cones.separation_b, dtype=np.float64),
+    }
+    write_artifact(out_path, "cone-selection", arrays, params=params,
+                   inputs={"intake_a": intake_a, "intake_b": intake_b, "matches": matches_path},
+                   attrs={"centre": int(cones.centre), "tau": float(cones.tau), "tau_requested": float(cones.tau_requested),
+                          "tau_lowered": bool(cones.tau_lowered), "n_candidates": int(cones.n_candidates)},
+                   code_fingerprint=code_fingerprint, clock=clock)
+    if cones.tau_lowered:
+        log.warning("tau lowered from %.3g to %.3g to find 3 separated cones", cones.tau_requested, cones.tau)
+    log.info("cones A %s, B %s, centre %d, min separation %.3f", arrays["vertices_a"].tolist(),
+             arrays["vertices_b"].tolist(), cones.centre, cones.min_separation())
+    return cones

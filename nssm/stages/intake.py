@@ -1,0 +1,115 @@
+"""intake (per shape): read a mesh (OFF, OBJ, PLY, STL or SHREC'19 .mat), validate it, apply the safe
+repairs the parameters allow (each recorded), normalise it (longest bounding-box side 1, centred,
++Y up) and write the intake artifact. A mesh that cannot be used is refused with the file, the
+defect and what to do.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from nssm.layout import Field, Layout
+from nssm.cli import Context, StageSpec
+
+log = logging.getLogger(__name__)
+
+SPEC = StageSpec(
+    id="intake", section="intake", inputs={"mesh": "input mesh file (.off, .obj, .ply, .stl, .mat)"}, outputs={"out": "intake artifact (.h5)"},
+    doc=__doc__,
+)
+
+LAYOUTS = (
+    Layout(
+        stage="intake",
+        doc=(
+            "One per shape. The validated, repaired and normalised mesh every later stage uses: "
+            "longest bounding-box side 1, bounding-box centre at the origin, +Y up. "
+            "`[normalised, 1] = transform @ [input, 1]` (a rotation of the up axis onto +Y, a uniform scale and a "
+            "translation); `transform_inverse` maps results back to the user's coordinates."
+        ),
+        fields=(
+            Field("vertices", "float64", ("n", 3), "normalised vertex positions"),
+            Field("faces", "int64", ("m", 3), "0-based triangles, outward-oriented"),
+            Field("input_vertex_index", "int64", ("n",), "for each vertex, its 0-based index in the input file (-1 if a repair added it)"),
+            Field("input_face_index", "int64", ("m",), "for each face, its 0-based index in the input file (-1 if hole filling added it)"),
+            Field(
+                "vertex_from_input",
+                "int64",
+                ("n_input",),
+                "for each vertex of the input file, its index here, or -1 if it was removed; "
+                "merged duplicates point to the kept copy",
+            ),
+            Field("transform", "float64", (4, 4), "homogeneous map from input coordinates to normalised ones"),
+            Field("transform_inverse", "float64", (4, 4), "homogeneous map from normalised back to input coordinates"),
+        ),
+        attrs=(
+            ("source_path", "the mesh file read"),
+            ("source_sha256", "its checksum"),
+            ("area", "surface area after normalisation"),
+            ("C", "sqrt(4 / area): the factor that gives the cut mesh the area of the square [-1,1]^2"),
+            ("scale", "the uniform scale of the normalisation"),
+            ("repairs_json", "list of repairs applied, each {repair, count, detail}"),
+            ("report_input_json", "topology report of the file as read"),
+            ("report_json", "topology report of the result (closed, one component, genus 0)"),
+            ("up_axis", "the input axis rotated onto +Y (intake.up_axis, with auto resolved to the longest side)"),
+        ),
+    ),
+)
+
+
+def run(inputs: dict, out: Path, params: dict, ctx: Context):
+    """Read ``mesh_path``, run :func:`intake_mesh`, write the ``intake`` artifact to ``out_path``."""
+    from nssm.data.intake import InputMeshError, intake_mesh
+    mesh_path, out_path, code_fingerprint = inputs["mesh"], out, ctx.fingerprint
+    import json
+
+    import os
+    from pathlib import Path
+
+    from nssm.artifact import file_sha256, write_artifact
+    from nssm.data.meshio import read_mesh
+
+    clock = ctx.clock
+    out, mesh = Path(out_path), Path(mesh_path)
+    if out.resolve() == mesh.resolve() or (out.exists() and mesh.exists() and os.path.samefile(out, mesh)):
+        raise InputMeshError(mesh_path, "the output path is the input mesh itself: writing the artifact would "
+                             "overwrite it", "give --out another path (the workflow writes "
+                             "results/<dataset>/shapes/<shape>/intake.h5)")
+    V, F = read_mesh(mesh_path)
+    result = intake_mesh(V, F, mesh_path, params)
+    write_artifact(
+        out_path,
+        "intake",
+        {
+            "vertices": result.vertices,
+            "faces": result.faces,
+            "input_vertex_index": result.input_vertex_index,
+            "input_face_index": result.input_face_index,
+            "vertex_from_input": result.vertex_from_input,
+            "transform": result.transform,
+            "transform_inverse": np.linalg.inv(result.transform),
+        },
+        params=params,
+        inputs={"mesh": mesh_path},
+        attrs={
+            "source_path": str(mesh_path),
+            "source_sha256": file_sha256(mesh_path),
+            "area": result.area,
+            "C": result.C,
+            "scale": result.scale,
+            "repairs_json": json.dumps(result.repairs),
+            "report_input_json": json.dumps(result.report_input),
+            "report_json": json.dumps(result.report),
+            "up_axis": result.up_axis,
+        },
+        code_fingerprint=code_fingerprint,
+        clock=clock,
+    )
+    log.info(
+        "%s: %d vertices, %d faces, %d repairs, area %.4f -> %s",
+        mesh_path, len(result.vertices), len(result.faces), len(result.repairs), result.area, out_path,
+    )
+    return result

@@ -1,0 +1,157 @@
+"""refine-map (per pair): ZoomOut started from distill-map's dense maps (both directions, each checked
+without ground truth: no orientation reversal, no large move away from our map), then h distilled
+again from distill-map's weights with the accepted refined correspondences as matches, so the final
+dense maps A -> B and B -> A are seamless and bijective again. Checkpoints beside the output.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+from pathlib import Path
+
+from nssm.layout import DENSE_MAP_FIELDS, MAP_STAT_ATTRS, Field, Layout, loss_fields
+from nssm.config import typed_params
+from nssm.cli import Context, StageSpec
+
+log = logging.getLogger(__name__)
+
+SPEC = StageSpec(
+    id="refine-map", section="refine_map", inputs={"intake_a": "intake artifact of A", "intake_b": "intake artifact of B", "cut_a": "cut-slim artifact of A", "cut_b": "cut-slim artifact of B", "distill": "distill-map artifact of the pair"}, outputs={"out": "refine-map artifact (.h5)"},
+    optional_inputs={"surface_b": "overfit-fB artifact (needed when distill-map ran with surface: neural)"},
+    doc=__doc__,
+)
+
+LAYOUTS = (
+    Layout(
+        stage="refine-map",
+        doc=(
+            "One per pair. ZoomOut (pyFM) started from distill-map's dense maps, checked per direction without ground "
+            "truth (3D inversions, displacement from our map; nssm.maps.refine), then h distilled again from distill-map's "
+            "weights with the accepted refined vertex correspondences as matches; the final dense maps as in "
+            "distill-map. Where both directions are rejected, distill-map's maps are copied (attr `refined` false)."
+        ),
+        fields=DENSE_MAP_FIELDS + (
+            Field("zoomout_vertex_ab", "int64", ("n_a",), "ZoomOut's vertex map A -> B (our map's nearest vertex if rejected)"),
+            Field("zoomout_vertex_ba", "int64", ("n_b",), "ZoomOut's vertex map B -> A (likewise)"),
+            *loss_fields(optional=True),  # of the second distillation; absent when nothing was refined
+            Field("mapped_uv_a", "float64", ("n_cut_a", 2), "h of every cut vertex of A (before the warp)"),
+            Field("h_weights", "float32", ("p",), "parameters of the final h, flattened in module order"),
+        ),
+        attrs=(
+            ("refined", "true when at least one direction was accepted and h was distilled again"),
+            ("accepted_ab", "the A -> B refinement passed the check"),
+            ("accepted_ba", "the B -> A refinement passed the check"),
+            ("reason_ab", "why (accepted, or what failed)"),
+            ("reason_ba", "why"),
+            ("inv_ab_before", "3D inversion fraction of distill-map's A -> B map"),
+            ("inv_ab_after", "the same for ZoomOut's vertex map"),
+            ("displacement_ab", "mean distance between the two A -> B images, / sqrt(area(B))"),
+            ("inv_ba_before", "3D inversion fraction of distill-map's B -> A map"),
+            ("inv_ba_after", "the same for ZoomOut's vertex map"),
+            ("displacement_ba", "mean distance between the two B -> A images, / sqrt(area(A))"),
+            *MAP_STAT_ATTRS,
+            ("iterations", "iterations of the second distillation (0 when not refined)"),
+            ("train_seconds", "seconds of its training loop (0 when not refined)"),
+            ("n_refined_matches", "matches it was distilled from"),
+            ("zoomout_seconds", "seconds of the spectral part"),
+            ("h_config_json", "MapNet configuration, to rebuild h from h_weights"),
+        ),
+    ),
+)
+
+
+def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
+    import torch
+
+    from nssm.artifact import read_artifact, write_artifact
+    from nssm.maps.distill import (
+        DENSE_MAP_KEYS,
+        MAP_STATS,
+        DistillParams,
+        MapNetConfig,
+        SurfaceInputError,
+        distill,
+        read_cut_side,
+        result_arrays,
+    )
+    from nssm.maps.refine import refine_dense_maps, vertex_matches
+
+    intake_a_path, intake_b_path, cut_a_path, cut_b_path = (inputs[k] for k in ("intake_a", "intake_b", "cut_a", "cut_b"))
+    distill_path, surface_b_path = inputs["distill"], inputs.get("surface_b")
+    out_path, threads, code_fingerprint = out, ctx.threads, ctx.fingerprint
+    clock = ctx.clock
+    torch.set_num_threads(threads)
+    a = read_artifact(intake_a_path, "intake")
+    b = read_artifact(intake_b_path, "intake")
+    d = read_artifact(distill_path, "distill-map")
+    VA, FA, VB, FB = a["vertices"], a["faces"], b["vertices"], b["faces"]
+    map_ab = (d["map_ab_face"], d["map_ab_bary"])
+    map_ba = (d["map_ba_face"], d["map_ba_bary"])
+    ref = refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, refine_params(params))
+    refined = bool(ref["accepted_ab"] or ref["accepted_ba"])
+    arrays = {"zoomout_vertex_ab": ref["vertex_ab"], "zoomout_vertex_ba": ref["vertex_ba"]}
+    attrs = {k: ref[k] for k in ("accepted_ab", "accepted_ba", "reason_ab", "reason_ba", "inv_ab_before",
+                                 "inv_ab_after", "inv_ba_before", "inv_ba_after", "displacement_ab",
+                                 "displacement_ba")}
+    attrs["zoomout_seconds"] = float(ref["seconds"])
+    inputs = {"intake_a": intake_a_path, "intake_b": intake_b_path, "cut_a": cut_a_path, "cut_b": cut_b_path,
+              "distill": distill_path, **({"surface_b": surface_b_path} if surface_b_path else {})}
+    if refined:
+        cut_a, art_a = read_cut_side(cut_a_path)
+        cut_b, art_b = read_cut_side(cut_b_path)
+        matches = vertex_matches(ref["vertex_ab"], ref["vertex_ba"], FA, FB, ref["accepted_ab"], ref["accepted_ba"])
+        dparams = d.params
+        surfaces = None
+        if dparams.get("surface", "pl") == "neural":
+            from nssm.maps.neural_surface import FrozenSurface
+            from nssm.maps.neural_surface import read_surface
+
+            if surface_b_path is None:
+                raise SurfaceInputError("distill-map used surface: neural: give refine-map the overfit-fB artifact (--surface-b)")
+            surfaces = (None, FrozenSurface(read_surface(surface_b_path, "B")))
+        dp = DistillParams(
+            iterations=params["iterations"], lr=params["lr"], warmup=0, n_matches=params["n_matches"],
+            n_domain=dparams["n_domain"], n_neighbours=dparams["n_neighbours"],
+            neighbour_sigma=dparams["neighbour_sigma"], n_boundary=dparams["n_boundary"],
+            weight_matches=dparams["weight_matches"], weight_fold=dparams["weight_fold"], weight_cones=dparams["weight_cones"],
+            weight_seamless=dparams["weight_seamless"], weight_smooth=params["weight_smooth"],
+            outlier_every=params["outlier_every"], outlier_fraction=params["outlier_fraction"],
+            checkpoint_every=dparams["checkpoint_every"],
+        )
+        octaves = params["fourier_octaves"]
+        if octaves:  # a fresh h with Fourier input features: no warm start (another architecture)
+            config, start = MapNetConfig(fourier_octaves=octaves), None
+            dp = dataclasses.replace(dp, warmup=dparams["warmup"])
+        else:
+            config, start = MapNetConfig(**json.loads(d.attrs["h_config_json"])), d["h_weights"]
+        checkpoint = ctx.checkpoint_path(out_path)
+        result = distill(cut_a, cut_b, matches, dp, seed=params["seed"], checkpoint_path=checkpoint,
+                         model_config=config, surfaces=surfaces, initial_weights=start)
+        refined_arrays, stats = result_arrays(result, cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
+                                              int(art_b["vertex_origin"].max()) + 1)
+        arrays.update(refined_arrays)
+        attrs.update(stats, iterations=int(result.iterations), train_seconds=float(result.seconds),
+                     n_refined_matches=int(len(matches["src_face"])))
+    else:
+        for k in DENSE_MAP_KEYS + ("mapped_uv_a", "h_weights"):
+            arrays[k] = d[k]
+        stats = {k: int(d.attrs[k]) for k in MAP_STATS}
+        attrs.update(stats, iterations=0, train_seconds=0.0, n_refined_matches=0)
+        checkpoint = None
+    attrs["refined"] = refined
+    attrs["h_config_json"] = json.dumps(result.model_config.__dict__) if refined else d.attrs["h_config_json"]
+    write_artifact(out_path, "refine-map", arrays, params=params, seed=params["seed"], inputs=inputs, attrs=attrs,
+                   code_fingerprint=code_fingerprint, clock=clock)
+    if checkpoint is not None:
+        checkpoint.unlink(missing_ok=True)
+    log.info("refine-map: %s (A->B %s; B->A %s); flipped %d, overlap %d", "refined" if refined else "kept distill-map's maps",
+             ref["reason_ab"], ref["reason_ba"], stats["n_flipped"], stats["n_overlap"])
+    return attrs
+
+
+def refine_params(params: dict):
+    from nssm.maps.refine import RefineParams
+
+    return typed_params(RefineParams, params)

@@ -1,0 +1,121 @@
+"""vit-features (per shape): per-patch descriptors and foreground of every view, from the DINOv2
+ONNX model (backend dinov2) or from the embedded backend that needs no downloaded weights
+(intrinsic WKS + view-frame cues); backend auto picks dinov2 when --onnx-path exists.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from nssm.layout import Field, Layout
+from nssm.cli import Context, StageSpec
+
+log = logging.getLogger(__name__)
+
+SPEC = StageSpec(
+    id="vit-features", section="vit_features", inputs={"views": "render-views artifact of the shape", "intake": "intake artifact of the shape"}, outputs={"out": "vit-features artifact (.h5)"},
+    doc=__doc__,
+)
+
+LAYOUTS = (
+    Layout(
+        stage="vit-features",
+        doc=(
+            "One per shape. Per-patch descriptors of every view of render-views, on a `gh x gw` grid of "
+            "`patch_size`-pixel patches (row-major, patch (r, c) centred at pixel (c + 0.5, r + 0.5) * patch_size). "
+            "Backend `embedded`: WKS + camera-frame normal + silhouette-relative position, foreground = the patch "
+            "centre sees the mesh. Backend `dinov2`: attention keys, foreground decided per pair from the keys and "
+            "`saliency` (joint PCA)."
+        ),
+        fields=(
+            Field("match", "float16", ("v", "gh", "gw", "d"), "matching descriptors of every view"),
+            Field("align", "float16", ("a", "gh", "gw", "d_align"), "alignment descriptors of the roll-0 view of each yaw"),
+            Field("align_view", "int64", ("a",), "the view index of each row of `align` (one per yaw, in yaw order)"),
+            Field("foreground", "bool", ("v", "gh", "gw"), "foreground patches (per shape)"),
+            Field("saliency", "float32", ("v", "gh", "gw"), "CLS-attention saliency in [0,1] (embedded: coverage)"),
+            Field("vertex_descriptor", "float32", ("n", "e"),
+                  "per-vertex WKS, unit rows (both backends; what align's surface method compares)"),
+        ),
+        attrs=(
+            ("backend", "embedded or dinov2 (what `auto` chose)"),
+            ("foreground_rule", "coverage (per shape) or pca (per pair, the paper's rule)"),
+            ("patch_size", "patch side in pixels"),
+            ("grid_h", "patch grid rows"),
+            ("grid_w", "patch grid columns"),
+            ("n_yaw", "yaws of the render grid"),
+            ("n_roll", "rolls of the render grid"),
+        ),
+    ),
+)
+
+
+def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
+    from nssm.artifact import read_artifact, write_artifact
+    from nssm.views.features import (
+        FeatureError,
+        align_views,
+        dinov2_features,
+        embedded_align_columns,
+        embedded_features,
+        resolve_backend,
+        wave_kernel_signature,
+    )
+
+    views_path, intake_path, out_path = inputs["views"], inputs["intake"], out
+    threads, code_fingerprint, root = ctx.threads, ctx.fingerprint, ctx.repo
+
+    clock = ctx.clock
+    views_art = read_artifact(views_path, "render-views")
+    mesh = read_artifact(intake_path, "intake", fields=["vertices", "faces"])
+    views = dict(views_art.arrays)
+    for key in ("resolution", "yfov_deg", "camera_distance", "n_yaw", "n_roll"):
+        views[key] = views_art.attrs[key]
+    backend = resolve_backend(params, root)
+    a_views = align_views(views["yaw_index"], views["roll_index"], int(views["n_yaw"]), int(views["n_roll"]))
+    if backend == "embedded":
+        try:
+            out = embedded_features(mesh["vertices"], mesh["faces"], views, params)
+        except FeatureError as exc:
+            raise FeatureError(f"{views_path}: {exc}") from exc
+        align = out["match"][a_views][..., embedded_align_columns(params)]
+        rule = "coverage"
+    else:
+        onnx = Path(params["onnx_path"])
+        if root is not None and not onnx.is_absolute():
+            onnx = Path(root) / onnx
+        out = dinov2_features(views, params, onnx, threads)
+        align = out["align_all"][a_views]
+        rule = "pca"
+        # the surface alignment method compares per-vertex WKS whatever the view backend
+        out["vertex_descriptor"] = wave_kernel_signature(mesh["vertices"], mesh["faces"], params["embedded_n_eigenpairs"],
+                                                         params["embedded_n_descriptors"]).astype(np.float32)
+    empty = np.flatnonzero(~out["foreground"].any(axis=(1, 2)))
+    if len(empty):
+        log.warning("%s: %d of %d views have no foreground patch (first: view %d)", views_path, len(empty),
+                    len(out["foreground"]),
+                    empty[0])
+    gh, gw = out["foreground"].shape[1:]
+    write_artifact(
+        out_path,
+        "vit-features",
+        {
+            "match": out["match"].astype(np.float16),
+            "align": align.astype(np.float16),
+            "align_view": a_views,
+            "foreground": out["foreground"],
+            "saliency": out["saliency"].astype(np.float32),
+            "vertex_descriptor": out["vertex_descriptor"],
+        },
+        params=params,
+        inputs={"views": views_path, "intake": intake_path},
+        attrs={"backend": backend, "foreground_rule": rule, "patch_size": int(params["patch_size"]),
+               "grid_h": int(gh), "grid_w": int(gw), "n_yaw": int(views["n_yaw"]), "n_roll": int(views["n_roll"])},
+        code_fingerprint=code_fingerprint,
+        clock=clock,
+    )
+    log.info("%s: backend %s, %d views, %dx%d patches, descriptor %d", views_path, backend,
+             len(out["foreground"]), gh, gw, out["match"].shape[-1])
+    return {"backend": backend}

@@ -1,0 +1,87 @@
+"""Stage scripts run by hand; pair lists and adapters read the bundled formats."""
+
+import subprocess
+import sys
+
+import pytest
+
+from nssm.data.datasets import ADAPTERS, adapter, read_pairs
+from nssm.errors import DatasetError
+from nssm.catalog import STAGES
+
+from conftest import REPO
+
+
+@pytest.mark.parametrize("stage", STAGES, ids=[s.id for s in STAGES])
+def test_every_stage_has_help_naming_inputs_outputs_parameters(stage):
+    import importlib
+
+    spec = importlib.import_module(f"nssm.stages.{stage.module}").SPEC
+    assert spec.id == stage.id and spec.section in (stage.module, None)  # one name per stage
+    out = subprocess.run([sys.executable, REPO / "stages" / f"{stage.id}.py", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "inputs:" in out.stdout and "outputs:" in out.stdout and ("--out PATH" in out.stdout or "--out-dir PATH" in out.stdout)
+    if spec.section is not None:  # ZoomOut, BIM, the figures and the export have no tunable parameters
+        assert "parameters (config section" in out.stdout
+
+
+def test_unimplemented_stage_fails_loudly_and_writes_nothing(tmp_path):
+    """Every stage has landed; the not-implemented path stays for new stages: exit 3, nothing written."""
+    script = tmp_path / "pending-stage.py"
+    script.write_text(
+        "import sys\n"
+        f"sys.path.insert(0, {str(REPO)!r})\n"
+        "from nssm.cli import add_io, not_implemented, run_stage, stage_parser\n"
+        "parser = stage_parser('distill-map', 'a stage that has not landed', 'distill_map')\n"
+        "add_io(parser, {'cut_a': 'x'}, {'out': 'y'})\n"
+        "sys.exit(run_stage('distill-map', __file__, parser, 'distill_map', not_implemented('distill-map', 'X')))\n"
+    )
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    out = subprocess.run([sys.executable, script, "--cut-a", str(tmp_path / "a.h5"), "--out", str(out_dir / "o.h5")],
+                         capture_output=True, text=True)
+    assert out.returncode == 3, out.stderr
+    assert "stage distill-map is not implemented yet" in out.stderr
+    assert not list(out_dir.iterdir())
+
+
+def test_intake_stage_reports_bad_input_without_traceback(tmp_path):
+    bad = tmp_path / "bad.off"
+    bad.write_text("OFF\n3 1 0\n0 0 0\n")
+    out = subprocess.run(
+        [sys.executable, REPO / "stages" / "intake.py", "--mesh", bad, "--out", tmp_path / "i.h5"],
+        capture_output=True, text=True,
+    )
+    assert out.returncode == 2
+    assert "error: stage intake failed:" in out.stderr and "truncated" in out.stderr and str(bad) in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_pair_lists_in_every_bundled_format(tmp_path):
+    path = tmp_path / "p.txt"
+    path.write_text("# comment\na\tb\n\nc,d\ne  f")  # no trailing newline, like TOSCA's list
+    assert read_pairs(path) == [("a", "b"), ("c", "d"), ("e", "f")]
+    assert read_pairs(path, limit=2) == [("a", "b"), ("c", "d")]
+    path.write_text("a b c\n")
+    with pytest.raises(DatasetError, match="p.txt:1: expected two shape names"):
+        read_pairs(path)
+    with pytest.raises(DatasetError, match="does not exist"):
+        read_pairs(tmp_path / "none.txt")
+
+
+@pytest.mark.parametrize(
+    "name, pairs, count",
+    [("faust_r", "faust_r/pairs.txt", 97), ("shrec07", "shrec07/pairs.txt", None),
+     ("shrec19", "shrec19/pairs.txt", 30), ("tosca_noniso", "tosca_noniso/test_pairs.txt", 95)],
+)
+def test_adapters_find_every_file_of_the_dev_data(shared_data, name, pairs, count):
+    pair_list = read_pairs(shared_data / pairs)
+    if count:
+        assert len(pair_list) == count
+    root = shared_data / name
+    for src, tgt in pair_list:
+        for shape in (src, tgt):
+            assert adapter(name).mesh_path(root, shape).is_file(), (name, shape)
+        for gt in adapter(name).ground_truth_paths(root, src, tgt):
+            assert gt.is_file(), (name, gt)
+    assert set(ADAPTERS) == {"toy", "faust_r", "shrec07", "shrec19", "tosca_noniso", "files"}  # files: no data set

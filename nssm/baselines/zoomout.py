@@ -12,6 +12,7 @@ ZoomOut (Melzi et al. 2019) through pyFM, in two configurations:
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 
@@ -48,10 +49,30 @@ def zoomout_vertex_map(V_src, F_src, V_tgt, F_tgt, preset: str = "readme") -> np
     pre, fit, zo = ZOOMOUT_PRESETS[preset]
     # pyFM's point-to-point map goes from mesh2 to mesh1, so the target is mesh1.
     fm = FunctionalMapping(TriMesh(np.asarray(V_tgt), np.asarray(F_tgt)), TriMesh(np.asarray(V_src), np.asarray(F_src)))
-    fm.preprocess(**pre, verbose=False)
-    fm.fit(**fit, verbose=False)
-    refined = fm.zoomout_refine(**zo, verbose=False)
+    with _seeded_default_rng(0):
+        fm.preprocess(**pre, verbose=False)
+        fm.fit(**fit, verbose=False)
+        refined = fm.zoomout_refine(**zo, verbose=False)
     return np.asarray(fm.get_p2p(FM=refined), dtype=np.int64)
+
+
+@contextlib.contextmanager
+def _seeded_default_rng(seed: int):
+    """``np.random.default_rng()`` seeded while pyFM runs. Its farthest-point sampling (zoomout_refine with
+    ``subsample``, the paper preset) starts at a vertex of an unseeded generator, and scipy's eigsh (the
+    Laplace-Beltrami basis) starts ARPACK from one: the same pair gave maps that disagree on a quarter of the
+    vertices from run to run (bench/results/refactor_identical.md)."""
+    real = np.random.default_rng
+
+    def seeded(*args, **kwargs):
+        unseeded = (not args or args == (None,)) and kwargs.get("seed") is None
+        return real(seed) if unseeded else real(*args, **kwargs)
+
+    np.random.default_rng = seeded
+    try:
+        yield
+    finally:
+        np.random.default_rng = real
 
 
 def zoomout_maps(VA, FA, VB, FB, preset: str = "readme") -> dict:

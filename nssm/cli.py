@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Callable
 
+from nssm import progress
 from nssm.artifact import StageClock
 from nssm.config import add_stage_arguments, params_from_args
 from nssm.errors import NssmError, StageNotImplementedError
@@ -87,6 +89,8 @@ def main(spec: StageSpec, run: Callable, script: str, argv: list[str] | None = N
     parser = spec.parser()
 
     def work(args, params, fingerprint):
+        out = getattr(args, next(iter(spec.outputs)))
+        progress.set_label(_job_label(spec.id, out))
         roles = list(spec.inputs) + list(spec.optional_inputs)
         inputs = {role: getattr(args, role) for role in roles if getattr(args, role) is not None}
         (out_role,) = spec.outputs
@@ -95,6 +99,18 @@ def main(spec: StageSpec, run: Callable, script: str, argv: list[str] | None = N
         run(inputs, getattr(args, out_role), params, ctx)
 
     return run_stage(spec.id, script, parser, spec.section, work, argv)
+
+
+def _job_label(stage: str, out) -> str:
+    """``distill-map tr_reg_000->tr_reg_001`` for a pair's artifact ``.../pairs/SRC/TGT/x.h5`` (the figure and
+    export folders sit one level deeper), ``intake tr_reg_000`` for a shape's ``.../shapes/SHAPE/x.h5``."""
+    parts = Path(out).resolve().parts
+    for kind in ("pairs", "shapes"):
+        if kind in parts[:-1]:
+            i = len(parts) - 1 - parts[::-1].index(kind)
+            names = parts[i + 1:i + 3] if kind == "pairs" else parts[i + 1:i + 2]
+            return f"{stage} {'->'.join(names)}"
+    return stage
 
 
 def stage_parser(stage: str, description: str, section: str | None) -> argparse.ArgumentParser:
@@ -122,15 +138,21 @@ def run_stage(
         stream=sys.stderr,
     )
     _limit_threads(args.threads)
+    log_hint = f" (log: {os.environ['NSSM_LOG']})" if os.environ.get("NSSM_LOG") else ""
     try:
         params = params_from_args(args, section) if section else {}
         work(args, params, code_fingerprint(script))
     except StageNotImplementedError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        progress.say(f"error: {exc}")
         return EXIT_NOT_IMPLEMENTED
     except NssmError as exc:
         print(f"error: stage {stage} failed: {exc}", file=sys.stderr)
+        progress.say(f"error: stage {stage} failed: {exc}")
         return EXIT_USER_ERROR
+    except Exception as exc:  # a bug: the traceback goes to the log, its last line to the console too
+        progress.say(f"error: stage {stage} crashed: {type(exc).__name__}: {exc}{log_hint}")
+        raise
     return 0
 
 

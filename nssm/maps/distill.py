@@ -38,6 +38,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from nssm.progress import tick as progress_tick
 from nssm.errors import NssmError
 from nssm.geometry.surface import PLSurface, TriangleLocator
 from nssm.geometry.triangles import barycentric_interpolate, clip_barycentrics, signed_areas
@@ -610,6 +611,7 @@ def distill(
         curves["total"].append(float(total.detach()))
         if checkpoint_path is not None and params.checkpoint_every and (it + 1) % params.checkpoint_every == 0:
             _save_checkpoint(checkpoint_path, state(it + 1))
+        progress_tick("distill", it + 1, end)
     done = max(it + 1, start) if end > start else start
     if checkpoint_path is not None:
         _save_checkpoint(checkpoint_path, state(done))

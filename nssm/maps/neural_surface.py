@@ -33,6 +33,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from nssm.progress import tick as progress_tick
 from nssm.checkpoint import load_checkpoint
 from nssm.errors import NssmError
 from nssm.geometry.triangles import barycentric_interpolate, face_areas, face_normals
@@ -292,6 +293,7 @@ def overfit(
                          params.early_stop_error, it + 1)
         if checkpoint_path is not None and (stopped or (params.checkpoint_every and (it + 1) % params.checkpoint_every == 0)):
             _save(checkpoint_path, state(it + 1))
+        progress_tick("overfit", params.iterations if stopped else it + 1, params.iterations)
         if stopped:
             break
     done = len(curves["total"])

@@ -25,6 +25,7 @@ import sys
 
 import numpy as np
 
+from nssm.progress import tick as progress_tick
 from nssm.errors import ConfigError, InputMeshError
 from nssm.geometry.rotations import rot_x, rot_y, rot_z
 from nssm.geometry.triangles import barycentric_interpolate, clip_barycentrics, face_normals, unit_rows, vertex_normals
@@ -362,6 +363,7 @@ def render_views(V, F, params: dict, progress: bool = True, source: str = "mesh"
             clipped.append(k)
         face_id[k] = ids
         rgb[k] = renderer.shade(R[k], ids)
+        progress_tick("render-views", k + 1, n_views, "views")
     if clipped:
         log.warning(
             "%s: %d of %d views touch the image border (first: view %d), so part of the shape is cut off; "

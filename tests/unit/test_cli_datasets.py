@@ -57,6 +57,44 @@ def test_intake_stage_reports_bad_input_without_traceback(tmp_path):
     assert "Traceback" not in out.stderr
 
 
+def test_in_the_workflow_a_failing_stage_puts_its_error_line_on_the_console_too(tmp_path):
+    # as stage_shell runs a stage (workflow/rules/common.smk): log gets everything, fd 3 is the console
+    bad = tmp_path / "bad.off"
+    bad.write_text("OFF\n3 1 0\n0 0 0\n")
+    log = tmp_path / "intake.log"
+    cmd = (f"NSSM_CONSOLE_FD=3 NSSM_LOG={log} {sys.executable} {REPO / 'stages' / 'intake.py'} --mesh {bad} "
+           f"--out {tmp_path / 'i.h5'} 3>&2 > {log} 2>&1")
+    out = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True)
+    assert out.returncode == 2
+    console = out.stderr.strip().splitlines()
+    assert len(console) == 1 and console[0].startswith("[intake] error: stage intake failed:")
+    assert "truncated" in console[0] and "error: stage intake failed:" in log.read_text()
+
+
+def test_status_lines_of_long_loops_reach_the_console_at_most_every_interval(monkeypatch):
+    import os
+
+    from nssm import progress
+
+    read_end, write_end = os.pipe()
+    monkeypatch.setenv("NSSM_CONSOLE_FD", str(write_end))
+    monkeypatch.setattr(progress, "_stream", None)
+    monkeypatch.setattr(progress, "_started", {})
+    monkeypatch.setattr(progress, "_last", {})
+    monkeypatch.setattr(progress, "INTERVAL", 3600.0)
+    progress.set_label("distill-map a->b")
+    for i in range(1, 101):
+        progress.tick("distill", i, 100)  # an hour has not passed: nothing, and no last line either
+    monkeypatch.setattr(progress, "INTERVAL", 0.0)
+    progress.tick("distill", 50, 100)
+    progress.tick("distill", 100, 100)
+    progress._console().flush()
+    os.close(write_end)
+    lines = os.fdopen(read_end).read().splitlines()
+    assert len(lines) == 2 and lines[0].startswith("[distill-map a->b] distill: 50/100 iterations (50%")
+    assert lines[1].startswith("[distill-map a->b] distill: 100/100 iterations (100%") and "left" not in lines[1]
+
+
 def test_pair_lists_in_every_bundled_format(tmp_path):
     path = tmp_path / "p.txt"
     path.write_text("# comment\na\tb\n\nc,d\ne  f")  # no trailing newline, like TOSCA's list
@@ -85,3 +123,12 @@ def test_adapters_find_every_file_of_the_dev_data(shared_data, name, pairs, coun
         for gt in adapter(name).ground_truth_paths(root, src, tgt):
             assert gt.is_file(), (name, gt)
     assert set(ADAPTERS) == {"toy", "faust_r", "shrec07", "shrec19", "tosca_noniso", "files"}  # files: no data set
+
+
+def test_console_lines_name_the_job_by_its_output():
+    from nssm.cli import _job_label
+
+    assert _job_label("distill-map", "/r/toy/pairs/a/b/distill-map.h5") == "distill-map a->b"
+    assert _job_label("pair-figures", "/r/toy/pairs/a/b/figures") == "pair-figures a->b"
+    assert _job_label("intake", "/r/toy/shapes/s1/intake.h5") == "intake s1"
+    assert _job_label("intake", "/tmp/i.h5") == "intake"

@@ -173,8 +173,10 @@ def stage(stage_id):
 
 def stage_shell(args, out="--out {output.artifact}"):
     """The command of every stage rule: its script with the rule's files and options (``args``), the output,
-    the parameters, the thread budget, stdout and stderr to the job's log."""
-    return " ".join(filter(None, ("{PYTHON} {params.script}", args, out, "{params.flags} --threads {threads} > {log} 2>&1")))
+    the parameters, the thread budget; stdout and stderr to the job's log, and the console kept as file
+    descriptor 3 for the stage's status lines and its error line (nssm.progress)."""
+    return " ".join(filter(None, ("NSSM_CONSOLE_FD=3 NSSM_LOG={log} {PYTHON} {params.script}", args, out,
+                                  "{params.flags} --threads {threads} 3>&2 > {log} 2>&1")))
 
 
 def dataset_root(dataset):

@@ -133,7 +133,7 @@ def main():
         targets = [str(args.results / args.dataset / "pairs" / s / t / f"evaluate-{m}.h5")
                    for _, s, t in chosen for m in args.methods]
         subprocess.run([sys.executable, "-m", "snakemake", "--cores", "2", "--keep-going", "--config",
-                        f"run={args.dataset}", f"results={args.results}", *targets], cwd=REPO, check=False)
+                        f"run={args.dataset}", f"results={args.results}", "--", *targets], cwd=REPO, check=False)
     table = []
     for i, s, t in chosen:
         r = pair_row(args.results, args.dataset, s, t, args.methods)

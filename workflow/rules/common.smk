@@ -167,7 +167,7 @@ def stage(stage_id):
     """The params every stage rule has: the stage's script, its code fingerprint (an edit reruns it) and
     its config section's parameters as flags (none for a stage without a section, e.g. baseline-zoomout)."""
     section = catalog.STAGE_BY_ID[stage_id].module
-    return {"script": stage_script(stage_id), "code": code(stage_id),
+    return {"python": PYTHON, "script": stage_script(stage_id), "code": code(stage_id),
             "flags": flags(section) if section in config else ""}
 
 
@@ -175,7 +175,7 @@ def stage_shell(args, out="--out {output.artifact}"):
     """The command of every stage rule: its script with the rule's files and options (``args``), the output,
     the parameters, the thread budget; stdout and stderr to the job's log, and the console kept as file
     descriptor 3 for the stage's status lines and its error line (nssm.progress)."""
-    return " ".join(filter(None, ("NSSM_CONSOLE_FD=3 NSSM_LOG={log} {PYTHON} {params.script}", args, out,
+    return " ".join(filter(None, ("NSSM_CONSOLE_FD=3 NSSM_LOG={log} {params.python} {params.script}", args, out,
                                   "{params.flags} --threads {threads} 3>&2 > {log} 2>&1")))
 
 

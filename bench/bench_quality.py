@@ -64,8 +64,12 @@ def pair_row(results: Path, dataset: str, src: str, tgt: str, methods) -> dict:
         if m in row and "error" not in row[m]:
             try:
                 row[m]["flips"] = int(read_artifact(pair / f"{stage}.h5", stage, fields=["map_ab_face"]).attrs["n_flipped"])
+                n_faces = len(read_artifact(results / dataset / "shapes" / src / "intake.h5", "intake",
+                                            fields=["faces"])["faces"])
+                # the paper's Inv: the fraction of A's triangles that flip in the square
+                row[m]["inv2d"] = row[m]["flips"] / n_faces
             except NssmError:
-                row[m]["flips"] = math.nan
+                row[m]["flips"] = row[m]["inv2d"] = math.nan
     distill = sum(_seconds(bench / f"{s}.tsv") for s in OUR_STAGES)
     row["seconds_distill"] = distill
     row["seconds_refine"] = distill + _seconds(bench / "refine-map.tsv")
@@ -77,12 +81,12 @@ def _f(x, digits=3) -> str:
 
 
 def half_table(rows, methods) -> list[str]:
-    lines = ["| method | pairs | Acc mean | Acc median | Acc_sym mean | swaps | Bij | Inv | flips (max) | s/pair |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| method | pairs | Acc mean | Acc median | Acc_sym mean | swaps | Bij | Inv | Inv 2D | flips (max) | s/pair |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for m in methods:
         ok = [r[m] for r in rows if "error" not in r[m]]
         if not ok:
-            lines.append(f"| {m} | 0/{len(rows)} | | | | | | | | |")
+            lines.append(f"| {m} | 0/{len(rows)} | | | | | | | | | |")
             continue
         acc = np.array([v["acc"] for v in ok])
         sym = np.array([v["acc_sym"] for v in ok])
@@ -93,6 +97,7 @@ def half_table(rows, methods) -> list[str]:
         lines.append(
             f"| {m} | {len(ok)}/{len(rows)} | {_f(acc.mean())} | {_f(float(np.median(acc)))} | {_f(float(np.nanmean(sym)))} "
             f"| {swaps} | {_f(float(np.nanmean([v['bij'] for v in ok])))} | {_f(float(np.mean([v['inv'] for v in ok])))} "
+            f"| {'-' if m not in OURS else _f(float(np.nanmean([v.get('inv2d', math.nan) for v in ok])), 4)} "
             f"| {'-' if m not in OURS else _f(float(np.nanmax(flips)), 0)} | {s} |")
     return lines
 
@@ -144,7 +149,7 @@ def main():
              f"`{command_line()}` at commit {commit}; load: {args.load}.", "",
              "Acc is direct (a left/right swap counts as an error); a swap is a pair with Acc > 2 x Acc_sym. "
              "Inv is the 3D test of evaluate; flips are mapped triangles of A with negative area in the square "
-             "(ours only). s/pair: our pair stages (align to distill-map, plus refine-map for nssm), shape stages "
+             "(ours only), Inv 2D their fraction of A's triangles (the paper's Inv). s/pair: our pair stages (align to distill-map, plus refine-map for nssm), shape stages "
              "excluded (cached per shape).", ""]
     for half in ("tune", "report"):
         rows_h = [r for r in table if r["half"] == half]

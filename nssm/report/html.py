@@ -32,7 +32,7 @@ def _method(name: str):
 
 
 FIGURES = (("transfer.png", "colour transfer"), ("cones_cut_A.png", "cones and cut on A"),
-           ("cones_cut_B.png", "cones and cut on B"))
+           ("cones_cut_B.png", "cones and cut on B"), ("uv_A.png", "UV layout of A"), ("uv_B.png", "UV layout of B"))
 METRICS = (("acc", "Acc"), ("acc_sym", "Acc_sym"), ("bij", "Bij"), ("inv", "Inv"))
 
 
@@ -71,6 +71,60 @@ def pair_failure(base: Path, src: str, tgt: str, method: str) -> str:
     return "the evaluate artifact is unreadable"
 
 
+def pair_diagnostics(pair_dir: Path) -> dict:
+    """What our stages recorded about a pair's map: flips, overlaps and unlocated points of the final map,
+    the refinement's decision, the matches distill-map kept, the alignment's yaw, the cones, distill-map's
+    loss curve and the map files. Missing artifacts leave their entries out."""
+    from nssm.artifact import read_artifact
+    from nssm.errors import NssmError
+
+    def attrs(stage, fields=(), file=None):
+        try:
+            return read_artifact(pair_dir / (file or f"{stage}.h5"), stage, fields=list(fields))
+        except NssmError:
+            return None
+
+    out: dict = {"files": {}}
+    for stage in ("refine-map", "distill-map"):
+        art = attrs(stage)
+        if art is not None:
+            out["files"][f"{stage}.h5"] = pair_dir / f"{stage}.h5"
+            if "final" not in out:
+                out["final"] = stage
+                out.update({k: int(art.attrs[k]) for k in ("n_flipped", "n_overlap", "n_unlocated")})
+                if stage == "refine-map":
+                    out["refined"] = (bool(art.attrs["accepted_ab"]), bool(art.attrs["accepted_ba"]))
+    distill = attrs("distill-map", ["remaining_matches", "loss_total"])
+    if distill is not None:
+        out["matches_kept"] = (int(distill["remaining_matches"].sum()), len(distill["remaining_matches"]))
+        out["loss_total"] = distill["loss_total"]
+    align = attrs("align", ["scores"])
+    if align is not None:
+        out["yaw"] = float(align.attrs.get("yaw_refined_deg", align.attrs["yaw_deg_of_b"]))
+    cones = attrs("cone-selection", ["vertices_a", "vertices_b"])
+    if cones is not None:
+        out["cones"] = (cones["vertices_a"].tolist(), cones["vertices_b"].tolist())
+    export = pair_dir / "export"
+    if export.is_dir():
+        out["files"].update({f.name: f for f in sorted(export.iterdir()) if f.is_file()})
+    return out
+
+
+def loss_svg(curve, width: int = 120, height: int = 28) -> str:
+    """A small inline sparkline of a loss curve (log scale), for the per-pair table."""
+    y = np.log10(np.maximum(np.asarray(curve, dtype=np.float64), 1e-12))
+    if len(y) < 2 or not np.isfinite(y).all():
+        return "-"
+    step = max(1, len(y) // width)
+    y = y[::step]
+    lo, hi = float(y.min()), float(y.max())
+    ys = (hi - y) / (hi - lo if hi > lo else 1.0) * (height - 2) + 1
+    xs = np.linspace(0, width, len(y))
+    points = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(xs, ys))
+    return (f'<svg width="{width}" height="{height}"><title>loss_total, 10^{hi:.1f} to 10^{lo:.1f} over '
+            f'{len(curve)} iterations</title><polyline fill="none" stroke="#36c" points="{points}"/></svg>')
+
+
 @dataclass
 class DatasetReport:
     name: str
@@ -80,6 +134,7 @@ class DatasetReport:
     curves: dict = field(default_factory=dict)  # method -> (thresholds, [curve...], [curve_sym...])
     stage_seconds: dict = field(default_factory=dict)  # stage -> [seconds...]
     figures: list[dict] = field(default_factory=list)  # per row: {file name: path}
+    diagnostics: list[dict] = field(default_factory=list)  # per row: our map's diagnostics (pair_diagnostics)
 
 
 def _repo_path(repo: Path, path) -> Path:
@@ -140,6 +195,7 @@ def collect_dataset(results_dir, name: str, config: dict, repo: Path) -> Dataset
                 report.stage_seconds.setdefault(stage, []).append(seconds)
         report.figures.append({name_: pair_dir / "figures" / name_ for name_, _ in FIGURES
                                if (pair_dir / "figures" / name_).is_file()})
+        report.diagnostics.append(pair_diagnostics(pair_dir))
         for method in methods:
             if method in stored or "error" in row[method]:
                 continue
@@ -279,12 +335,39 @@ def dataset_section(report: DatasetReport, out_dir: Path, embed_figures: bool) -
         parts.append(f'<tr class="pair"><td>{e(row["pair"])}</td>' + "".join(_metric_cells(row[m]) for m in report.methods)
                      + _num(seconds) + f"<td>{thumbs or '-'}</td></tr>")
     parts.append("</table>")
+    parts += diagnostics_table(report, out_dir)
     failures = [(row["pair"], m, row[m]["error"]) for row in report.rows for m in report.methods if "error" in row[m]]
     if failures:
         parts.append(f'<h3 class="failed">Failed pairs ({len({p for p, _, _ in failures})})</h3><ul class="failures">')
         parts += [f"<li><b>{e(pair)}</b> ({e(m)}): <code>{e(message)}</code></li>" for pair, m, message in failures]
         parts.append("</ul>")
     return "\n".join(parts)
+
+
+def diagnostics_table(report: DatasetReport, out_dir: Path) -> list[str]:
+    """Per pair: what our stages recorded about the map (pair_diagnostics), with links to the map files."""
+    e = html.escape
+    if not any(d.get("final") for d in report.diagnostics):
+        return []
+    parts = ["<h3>Our map per pair: diagnostics</h3><table><tr><th>pair</th><th>final map</th><th>flipped</th>"
+             "<th>overlaps</th><th>unlocated</th><th>refined A&rarr;B / B&rarr;A</th><th>matches kept</th>"
+             "<th>yaw of B (deg)</th><th>cones A / B</th><th>distill-map loss</th><th>files</th></tr>"]
+    for row, d in zip(report.rows, report.diagnostics):
+        if not d.get("final"):
+            parts.append(f'<tr><td>{e(row["pair"])}</td><td colspan="10">-</td></tr>')
+            continue
+        refined = " / ".join("yes" if x else "no" for x in d["refined"]) if "refined" in d else "-"
+        kept = f"{d['matches_kept'][0]} of {d['matches_kept'][1]}" if "matches_kept" in d else "-"
+        cones = " / ".join(",".join(map(str, c)) for c in d["cones"]) if "cones" in d else "-"
+        files = " ".join(f'<a href="{e(Path(os.path.relpath(p, out_dir)).as_posix())}">{e(name)}</a>'
+                         for name, p in d["files"].items())
+        parts.append(f'<tr><td>{e(row["pair"])}</td><td>{e(d["final"])}</td><td>{d["n_flipped"]}</td>'
+                     f'<td>{d["n_overlap"]}</td><td>{d["n_unlocated"]}</td><td>{refined}</td><td>{kept}</td>'
+                     + (f"<td>{d['yaw']:.1f}</td>" if "yaw" in d else "<td>-</td>")
+                     + f"<td>{e(cones)}</td><td>{loss_svg(d['loss_total']) if 'loss_total' in d else '-'}</td>"
+                     f"<td>{files}</td></tr>")
+    parts.append("</table>")
+    return parts
 
 
 STYLE = """

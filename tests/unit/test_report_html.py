@@ -172,3 +172,27 @@ def test_report_target_writes_the_page_even_when_a_pair_fails(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     text = page.read_text()
     assert "Failed pairs" not in text and text.count("<td>0.050</td>") >= 6  # 2 pairs x nssm, zoomout, icp
+
+
+def test_diagnostics_of_our_map_per_pair_with_its_loss_curve_and_file(tmp_path):
+    config = _config(tmp_path, [("a", "b")])
+    pair = tmp_path / "results" / "d" / "pairs" / "a" / "b"
+    _evaluate(pair / "evaluate-nssm.h5", 0.04)
+    face, bary = np.zeros(3, dtype=np.int64), np.full((3, 3), 1.0 / 3.0)
+    loss = {f"loss_{t}": np.geomspace(1.0, 1e-3, 50) for t in ("matches", "fold", "cones", "seamless", "smooth", "total")}
+    write_artifact(pair / "distill-map.h5", "distill-map",
+                   {"map_ab_face": face, "map_ab_bary": bary, "map_ba_face": face, "map_ba_bary": bary, **loss,
+                    "remaining_matches": np.array([True, True, False, True]), "mapped_uv_a": np.zeros((4, 2)),
+                    "h_weights": np.zeros(7, dtype=np.float32)}, params={},
+                   attrs={"n_flipped": 2, "n_overlap": 5, "n_unlocated": 1, "n_warped": 0, "surface": "pl",
+                          "iterations": 50, "train_seconds": 1.0, "h_config_json": "{}"})
+    write_artifact(pair / "align.h5", "align", {"scores": np.arange(4.0)}, params={},
+                   attrs={"shift": 1, "n_yaw": 4, "yaw_deg_of_b": 270.0, "margin": 1.5, "backend": "embedded",
+                          "method": "surface", "yaw_refined_deg": 268.25})
+    out = tmp_path / "results" / "bench" / "d.html"
+    write_report(tmp_path / "results", config, out, REPO)
+    text = out.read_text()
+    row = re.search(r"<h3>Our map per pair: diagnostics</h3>.*?<tr><td>a -&gt; b</td>(.*?)</tr>", text, re.S).group(1)
+    assert "<td>distill-map</td><td>2</td><td>5</td><td>1</td><td>-</td><td>3 of 4</td><td>268.2</td>" in row
+    assert "<svg" in row and "over 50 iterations" in row  # distill-map's loss curve
+    assert 'href="../d/pairs/a/b/distill-map.h5"' in row

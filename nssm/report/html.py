@@ -85,8 +85,8 @@ def pair_diagnostics(pair_dir: Path) -> dict:
             return None
 
     out: dict = {"files": {}}
-    for stage in ("refine-map", "distill-map"):
-        art = attrs(stage)
+    distill = attrs("distill-map", ["remaining_matches", "loss_total"])
+    for stage, art in (("refine-map", attrs("refine-map")), ("distill-map", distill)):
         if art is not None:
             out["files"][f"{stage}.h5"] = pair_dir / f"{stage}.h5"
             if "final" not in out:
@@ -94,7 +94,6 @@ def pair_diagnostics(pair_dir: Path) -> dict:
                 out.update({k: int(art.attrs[k]) for k in ("n_flipped", "n_overlap", "n_unlocated")})
                 if stage == "refine-map":
                     out["refined"] = (bool(art.attrs["accepted_ab"]), bool(art.attrs["accepted_ba"]))
-    distill = attrs("distill-map", ["remaining_matches", "loss_total"])
     if distill is not None:
         out["matches_kept"] = (int(distill["remaining_matches"].sum()), len(distill["remaining_matches"]))
         out["loss_total"] = distill["loss_total"]

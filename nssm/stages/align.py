@@ -56,10 +56,9 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> int:
         surface_samples,
     )
 
-    features_a, features_b, out_path, code_fingerprint = inputs["features_a"], inputs["features_b"], out, ctx.fingerprint
+    features_a, features_b = inputs["features_a"], inputs["features_b"]
     intake_a, intake_b = inputs.get("intake_a"), inputs.get("intake_b")
 
-    clock = ctx.clock
     fa, fb = read_features(features_a), read_features(features_b)
     n = int(fa["n_yaw"])
     if fa["backend"] != fb["backend"]:
@@ -104,8 +103,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> int:
              "backend": fa["backend"], "method": method}
     if refined is not None:
         attrs["yaw_refined_deg"] = float(refined)
-    write_artifact(out_path, "align", {"scores": scores.astype(np.float64)}, params=params, inputs=inputs,
-                   attrs=attrs, code_fingerprint=code_fingerprint, clock=clock)
+    write_artifact(out, "align", {"scores": scores.astype(np.float64)}, params=params, inputs=inputs,
+                   attrs=attrs, code_fingerprint=ctx.fingerprint, clock=ctx.clock)
     log.info("%s: shift %d of %d (B is A rotated by %.1f deg about +Y%s), score margin %.3f", method, shift, n, yaw_b,
              f"; refined {refined:.1f} deg" if refined is not None else "", margin)
     return shift

@@ -36,18 +36,17 @@ LAYOUTS = (
 
 def run(inputs: dict, out: Path, params: dict, ctx: Context) -> None:
     from nssm.baselines.bim import bim_maps
-    intake_a, intake_b, archive, out_path = inputs["intake_a"], inputs["intake_b"], inputs["archive"], out
-    src, tgt, code_fingerprint = ctx.options["src"], ctx.options["tgt"], ctx.fingerprint
+    intake_a, intake_b, archive = inputs["intake_a"], inputs["intake_b"], inputs["archive"]
+    src, tgt = ctx.options["src"], ctx.options["tgt"]
     from nssm.artifact import read_artifact, write_artifact
 
-    clock = ctx.clock
     a = read_artifact(intake_a, "intake")
     b = read_artifact(intake_b, "intake")
     arrays = bim_maps(archive, src, tgt, a, b)
     write_artifact(
-        out_path, "baseline-bim", arrays, params=params,
+        out, "baseline-bim", arrays, params=params,
         inputs={"intake_a": intake_a, "intake_b": intake_b, "archive": archive},
         attrs={"src": src, "tgt": tgt, "members": f"BIM/{src}_{tgt}.map BIM/{tgt}_{src}.map"},
-        code_fingerprint=code_fingerprint, clock=clock,
+        code_fingerprint=ctx.fingerprint, clock=ctx.clock,
     )
     log.info("BIM %s <-> %s read from %s", src, tgt, archive)

@@ -46,11 +46,9 @@ LAYOUTS = (
 
 def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     from nssm.baselines.icp import icp_maps
-    intake_a, intake_b, align_path, out_path = inputs["intake_a"], inputs["intake_b"], inputs["align"], out
-    code_fingerprint = ctx.fingerprint
+    intake_a, intake_b, align_path = inputs["intake_a"], inputs["intake_b"], inputs["align"]
     from nssm.artifact import read_artifact, write_artifact
 
-    clock = ctx.clock
     a = read_artifact(intake_a, "intake", fields=["vertices", "faces"])
     b = read_artifact(intake_b, "intake", fields=["vertices", "faces"])
     align = read_artifact(align_path, "align", fields=["scores"])
@@ -62,8 +60,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     attrs = {"yaw_deg": yaw, "shift": int(align.attrs["shift"]), "scale": result["scale"], "cost": result["cost"],
              "distance_aligned": result["distance_aligned"], "distance_registered": result["distance_registered"]}
     write_artifact(
-        out_path, "baseline-icp", arrays, params=params,
+        out, "baseline-icp", arrays, params=params,
         inputs={"intake_a": intake_a, "intake_b": intake_b, "align": align_path}, attrs=attrs,
-        code_fingerprint=code_fingerprint, clock=clock,
+        code_fingerprint=ctx.fingerprint, clock=ctx.clock,
     )
     return attrs

@@ -39,21 +39,20 @@ LAYOUTS = (
 
 def run(inputs: dict, out: Path, params: dict, ctx: Context) -> None:
     from nssm.baselines.zoomout import ZOOMOUT_PRESETS, zoomout_maps
-    intake_a, intake_b, out_path = inputs["intake_a"], inputs["intake_b"], out
-    code_fingerprint, preset = ctx.fingerprint, ctx.options["preset"]
+    intake_a, intake_b = inputs["intake_a"], inputs["intake_b"]
+    preset = ctx.options["preset"]
     import json
 
     from nssm.artifact import read_artifact, write_artifact
 
-    clock = ctx.clock
     a = read_artifact(intake_a, "intake")
     b = read_artifact(intake_b, "intake")
     result = zoomout_maps(a["vertices"], a["faces"], b["vertices"], b["faces"], preset)
     arrays = {k: v for k, v in result.items() if k.startswith("map_")}
     write_artifact(
-        out_path, "baseline-zoomout", arrays, params={**params, "preset": preset},
+        out, "baseline-zoomout", arrays, params={**params, "preset": preset},
         inputs={"intake_a": intake_a, "intake_b": intake_b},
         attrs={"seconds_ab": result["seconds_ab"], "seconds_ba": result["seconds_ba"], "preset": preset,
                "configuration_json": json.dumps(ZOOMOUT_PRESETS[preset])},
-        code_fingerprint=code_fingerprint, clock=clock,
+        code_fingerprint=ctx.fingerprint, clock=ctx.clock,
     )

@@ -52,11 +52,9 @@ LAYOUTS = (
 def run(inputs: dict, out: Path, params: dict, ctx: Context):
 
     intake_a, intake_b, matches_path = inputs["intake_a"], inputs["intake_b"], inputs["matches"]
-    out_path, code_fingerprint = out, ctx.fingerprint
     from nssm.artifact import read_artifact, write_artifact
     from nssm.param.cones import select_cones
 
-    clock = ctx.clock
     a = read_artifact(intake_a, "intake", fields=["vertices", "faces"])
     b = read_artifact(intake_b, "intake", fields=["vertices", "faces"])
     m = read_artifact(matches_path, "lift-matches", fields=["src_face", "tgt_face"])
@@ -73,11 +71,11 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
         "separation_a": np.asarray(cones.separation_a, dtype=np.float64),
         "separation_b": np.asarray(cones.separation_b, dtype=np.float64),
     }
-    write_artifact(out_path, "cone-selection", arrays, params=params,
+    write_artifact(out, "cone-selection", arrays, params=params,
                    inputs={"intake_a": intake_a, "intake_b": intake_b, "matches": matches_path},
                    attrs={"centre": int(cones.centre), "tau": float(cones.tau), "tau_requested": float(cones.tau_requested),
                           "tau_lowered": bool(cones.tau_lowered), "n_candidates": int(cones.n_candidates)},
-                   code_fingerprint=code_fingerprint, clock=clock)
+                   code_fingerprint=ctx.fingerprint, clock=ctx.clock)
     if cones.tau_lowered:
         log.warning("tau lowered from %.3g to %.3g to find 3 separated cones", cones.tau_requested, cones.tau)
     log.info("cones A %s, B %s, centre %d, min separation %.3f", arrays["vertices_a"].tolist(),

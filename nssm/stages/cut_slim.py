@@ -58,12 +58,10 @@ LAYOUTS = (
 def run(inputs: dict, out: Path, params: dict, ctx: Context):
 
     intake_path, cones_path, side = inputs["intake"], inputs["cones"], ctx.options["side"]
-    out_path, code_fingerprint = out, ctx.fingerprint
     from nssm.artifact import read_artifact, write_artifact
     from nssm.param.cut import cut_to_square
     from nssm.param.slim import parameterise
 
-    clock = ctx.clock
     mesh = read_artifact(intake_path, "intake", fields=["vertices", "faces"])
     cones = read_artifact(cones_path, "cone-selection")
     cone_vertices = cones["vertices_a"] if side == "A" else cones["vertices_b"]
@@ -83,12 +81,12 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
         "twin_pivot": np.asarray(cut.twin_pivot, dtype=np.float64),
         "twin_angle": np.asarray(cut.twin_angle, dtype=np.float64),
     }
-    write_artifact(out_path, "cut-slim", arrays, params=params, inputs={"intake": intake_path, "cones": cones_path},
+    write_artifact(out, "cut-slim", arrays, params=params, inputs={"intake": intake_path, "cones": cones_path},
                    attrs={"side": side, "C": float(param.scale), "centre": centre,
                           "cones": json.dumps(np.asarray(cone_vertices).tolist()),
                           "n_flipped": int(report["n_flipped"]), "fallback": bool(report["fallback"]),
                           "report_json": json.dumps(report, default=float)},
-                   code_fingerprint=code_fingerprint, clock=clock)
+                   code_fingerprint=ctx.fingerprint, clock=ctx.clock)
     log.info("side %s: %d cut vertices, %d flipped, SLIM %d iterations, fallback %s, symmetric Dirichlet %.3g",
              side, len(arrays["uv"]), report["n_flipped"], report["slim_iterations"], report["fallback"],
              report["symmetric_dirichlet"])

@@ -66,13 +66,11 @@ LAYOUTS = (
 def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     from nssm.errors import DatasetError
     from nssm.evaluation.evaluate import evaluate_maps, load_ground_truth
-    intake_a, intake_b, map_path, out_path = inputs["intake_a"], inputs["intake_b"], inputs["map"], out
+    intake_a, intake_b, map_path = inputs["intake_a"], inputs["intake_b"], inputs["map"]
     o = ctx.options
     map_stage, adapter_name, root, src, tgt, method = (o[k] for k in ("map_stage", "adapter", "dataset_root", "src", "tgt", "method"))
-    code_fingerprint = ctx.fingerprint
     from nssm.artifact import read_artifact, write_artifact
 
-    clock = ctx.clock
     a = read_artifact(intake_a, "intake")
     b = read_artifact(intake_b, "intake")
     m = read_artifact(map_path, map_stage)
@@ -91,9 +89,9 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         method = "nssm" if map_stage == "distill-map" else map_stage.removeprefix("baseline-")
     attrs = {**result["attrs"], "method": method, "src": src, "tgt": tgt}
     write_artifact(
-        out_path, "evaluate", result["arrays"], params=params,
+        out, "evaluate", result["arrays"], params=params,
         inputs={"intake_a": intake_a, "intake_b": intake_b, "map": map_path}, attrs=attrs,
-        code_fingerprint=code_fingerprint, clock=clock,
+        code_fingerprint=ctx.fingerprint, clock=ctx.clock,
     )
     log.info("%s -> %s (%s): Acc %.4f, Acc_sym %.4f, Bij %.4f, Inv %.4f", src, tgt, method, attrs["acc"],
              attrs["acc_sym"], attrs["bij"], attrs["inv"])

@@ -61,9 +61,9 @@ LAYOUTS = (
 
 
 def run(inputs: dict, out: Path, params: dict, ctx: Context):
-    """Read ``mesh_path``, run :func:`intake_mesh`, write the ``intake`` artifact to ``out_path``."""
+    """Read ``mesh_path``, run :func:`intake_mesh`, write the ``intake`` artifact to ``out``."""
     from nssm.data.intake import InputMeshError, intake_mesh
-    mesh_path, out_path, code_fingerprint = inputs["mesh"], out, ctx.fingerprint
+    mesh_path = inputs["mesh"]
     import json
 
     import os
@@ -72,8 +72,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
     from nssm.artifact import file_sha256, write_artifact
     from nssm.data.meshio import read_mesh
 
-    clock = ctx.clock
-    out, mesh = Path(out_path), Path(mesh_path)
+    out, mesh = Path(out), Path(mesh_path)
     if out.resolve() == mesh.resolve() or (out.exists() and mesh.exists() and os.path.samefile(out, mesh)):
         raise InputMeshError(mesh_path, "the output path is the input mesh itself: writing the artifact would "
                              "overwrite it", "give --out another path (the workflow writes "
@@ -81,7 +80,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
     V, F = read_mesh(mesh_path)
     result = intake_mesh(V, F, mesh_path, params)
     write_artifact(
-        out_path,
+        out,
         "intake",
         {
             "vertices": result.vertices,
@@ -105,11 +104,11 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
             "report_json": json.dumps(result.report),
             "up_axis": result.up_axis,
         },
-        code_fingerprint=code_fingerprint,
-        clock=clock,
+        code_fingerprint=ctx.fingerprint,
+        clock=ctx.clock,
     )
     log.info(
         "%s: %d vertices, %d faces, %d repairs, area %.4f -> %s",
-        mesh_path, len(result.vertices), len(result.faces), len(result.repairs), result.area, out_path,
+        mesh_path, len(result.vertices), len(result.faces), len(result.repairs), result.area, out,
     )
     return result

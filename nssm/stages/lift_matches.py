@@ -53,11 +53,10 @@ LAYOUTS = (
 def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     from nssm.matching.matches import MatchingError, lift_matches, read_features, read_views
     views_a, views_b, features_a, features_b = (inputs[k] for k in ("views_a", "views_b", "features_a", "features_b"))
-    intake_a, intake_b, align_path, out_path = inputs["intake_a"], inputs["intake_b"], inputs["align"], out
-    saliency_threshold, code_fingerprint = ctx.options["saliency_threshold"], ctx.fingerprint
+    intake_a, intake_b, align_path = inputs["intake_a"], inputs["intake_b"], inputs["align"]
+    saliency_threshold = ctx.options["saliency_threshold"]
     from nssm.artifact import read_artifact, write_artifact
 
-    clock = ctx.clock
     align = read_artifact(align_path, "align")
     fa, fb = read_features(features_a), read_features(features_b)
     va, vb = read_views(views_a), read_views(views_b)
@@ -76,13 +75,13 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
                             f"({result['n_views_without_foreground']} views without foreground); check the renders")
     n_empty = result.pop("n_views_without_foreground")
     write_artifact(
-        out_path, "lift-matches", result, params=params,
+        out, "lift-matches", result, params=params,
         inputs={"views_a": views_a, "views_b": views_b, "features_a": features_a, "features_b": features_b,
                 "intake_a": intake_a, "intake_b": intake_b, "align": align_path},
         attrs={"shift": int(align.attrs["shift"]), "n_views": len(va["yaw_index"]),
                "n_views_without_foreground": int(n_empty), "matches_per_view": n / len(va["yaw_index"]),
                "backend": fa["backend"]},
-        code_fingerprint=code_fingerprint, clock=clock,
+        code_fingerprint=ctx.fingerprint, clock=ctx.clock,
     )
     log.info("%d fuzzy matches (%.0f per view, %.0f%% mutual)", n, n / len(va["yaw_index"]),
              100 * result["mutual"].mean())

@@ -57,21 +57,20 @@ LAYOUTS = tuple(
 
 def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
 
-    cut_path, out_path, side = inputs["cut"], out, ctx.options["side"]
-    threads, code_fingerprint = ctx.threads, ctx.fingerprint
+    cut_path, side = inputs["cut"], ctx.options["side"]
+    threads = ctx.threads
     import torch
 
     from nssm.artifact import read_artifact, write_artifact
     from nssm.maps.neural_surface import NeuralSurfaceError, SurfaceSamples, fidelity_report, overfit
 
-    clock = ctx.clock
     torch.set_num_threads(threads)
     cut = read_artifact(cut_path, "cut-slim")
     if cut.attrs["side"] != side:
         raise NeuralSurfaceError(f"{cut_path} is the cut of side {cut.attrs['side']}, not {side}: pass cut-slim-{side}.h5")
     samples = SurfaceSamples(cut["uv"], cut["faces"], cut["xyz"])
     # Beside the artifact and not owned by Snakemake: a killed job resumes from it.
-    checkpoint = Path(out_path).with_name(Path(out_path).name + ".checkpoint")
+    checkpoint = ctx.checkpoint_path(out)
     result = overfit(samples, surface_config(params), overfit_params(params), seed=params["seed"],
                      checkpoint_path=checkpoint)
     fidelity = fidelity_report(result.model, samples, seed=params["seed"])
@@ -79,11 +78,11 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     arrays = {f"loss_{k}": result.losses[k] for k in ("position", "normal", "seam", "total")}
     arrays.update(weights=weights, check_error=result.losses["check_error"], check_iteration=result.check_iterations)
     write_artifact(
-        out_path, f"overfit-f{side}", arrays, params=params, seed=params["seed"], inputs={"cut": cut_path},
+        out, f"overfit-f{side}", arrays, params=params, seed=params["seed"], inputs={"cut": cut_path},
         attrs={"side": side, "config_json": json.dumps(dataclasses.asdict(result.config)),
                "fidelity_json": json.dumps(fidelity), "iterations": int(result.iterations),
                "stopped_early": bool(result.stopped_early), "train_seconds": float(result.seconds)},
-        code_fingerprint=code_fingerprint, clock=clock,
+        code_fingerprint=ctx.fingerprint, clock=ctx.clock,
     )
     checkpoint.unlink(missing_ok=True)
     log.info("f_%s after %d iterations (%.0f s): position error mean %.4f max %.4f, surface mean %.4f, "

@@ -80,8 +80,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
 
     intake_a_path, intake_b_path, cut_a_path, cut_b_path = (inputs[k] for k in ("intake_a", "intake_b", "cut_a", "cut_b"))
     distill_path, surface_b_path = inputs["distill"], inputs.get("surface_b")
-    out_path, threads, code_fingerprint = out, ctx.threads, ctx.fingerprint
-    clock = ctx.clock
+    threads = ctx.threads
     torch.set_num_threads(threads)
     a = read_artifact(intake_a_path, "intake")
     b = read_artifact(intake_b_path, "intake")
@@ -126,7 +125,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
             dp = dataclasses.replace(dp, warmup=dparams["warmup"])
         else:
             config, start = MapNetConfig(**json.loads(d.attrs["h_config_json"])), d["h_weights"]
-        checkpoint = ctx.checkpoint_path(out_path)
+        checkpoint = ctx.checkpoint_path(out)
         result = distill(cut_a, cut_b, matches, dp, seed=params["seed"], checkpoint_path=checkpoint,
                          model_config=config, surfaces=surfaces, initial_weights=start)
         refined_arrays, stats = result_arrays(result, cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
@@ -142,8 +141,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         checkpoint = None
     attrs["refined"] = refined
     attrs["h_config_json"] = json.dumps(result.model_config.__dict__) if refined else d.attrs["h_config_json"]
-    write_artifact(out_path, "refine-map", arrays, params=params, seed=params["seed"], inputs=inputs, attrs=attrs,
-                   code_fingerprint=code_fingerprint, clock=clock)
+    write_artifact(out, "refine-map", arrays, params=params, seed=params["seed"], inputs=inputs, attrs=attrs,
+                   code_fingerprint=ctx.fingerprint, clock=ctx.clock)
     if checkpoint is not None:
         checkpoint.unlink(missing_ok=True)
     log.info("refine-map: %s (A->B %s; B->A %s); flipped %d, overlap %d", "refined" if refined else "kept distill-map's maps",

@@ -58,16 +58,15 @@ LAYOUTS = (
 def run(inputs: dict, out: Path, params: dict, ctx: Context):
     """Read the intake artifact, run :func:`render_views`, write the ``render-views`` artifact."""
     from nssm.views.render import render_views
-    intake_path, out_path, code_fingerprint = inputs["intake"], out, ctx.fingerprint
+    intake_path = inputs["intake"]
     from nssm.artifact import read_artifact, write_artifact
 
-    clock = ctx.clock
     intake = read_artifact(intake_path, "intake", fields=["vertices", "faces"])
     source = f"{intake_path} (mesh {intake.attrs.get('source_path', '?')})"
     views = render_views(intake["vertices"], intake["faces"], params, progress=True, source=source)
     n_clipped = views.pop("n_clipped_views")
     write_artifact(
-        out_path,
+        out,
         "render-views",
         views,
         params=params,
@@ -81,9 +80,9 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
             "lights": str(params["lights"]),
             "n_clipped_views": int(n_clipped),
         },
-        code_fingerprint=code_fingerprint,
-        clock=clock,
+        code_fingerprint=ctx.fingerprint,
+        clock=ctx.clock,
     )
     log.info("%s: %d views at %d px (%d touch the border) -> %s", intake_path, len(views["rotation"]),
-             params["resolution"], n_clipped, out_path)
+             params["resolution"], n_clipped, out)
     return views

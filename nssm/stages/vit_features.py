@@ -64,10 +64,9 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         wave_kernel_signature,
     )
 
-    views_path, intake_path, out_path = inputs["views"], inputs["intake"], out
-    threads, code_fingerprint, root = ctx.threads, ctx.fingerprint, ctx.repo
+    views_path, intake_path = inputs["views"], inputs["intake"]
+    threads, root = ctx.threads, ctx.repo
 
-    clock = ctx.clock
     views_art = read_artifact(views_path, "render-views")
     mesh = read_artifact(intake_path, "intake", fields=["vertices", "faces"])
     views = dict(views_art.arrays)
@@ -77,45 +76,45 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     a_views = align_views(views["yaw_index"], views["roll_index"], int(views["n_yaw"]), int(views["n_roll"]))
     if backend == "embedded":
         try:
-            out = embedded_features(mesh["vertices"], mesh["faces"], views, params)
+            feats = embedded_features(mesh["vertices"], mesh["faces"], views, params)
         except FeatureError as exc:
             raise FeatureError(f"{views_path}: {exc}") from exc
-        align = out["match"][a_views][..., embedded_align_columns(params)]
+        align = feats["match"][a_views][..., embedded_align_columns(params)]
         rule = "coverage"
     else:
         onnx = Path(params["onnx_path"])
         if root is not None and not onnx.is_absolute():
             onnx = Path(root) / onnx
-        out = dinov2_features(views, params, onnx, threads)
-        align = out["align_all"][a_views]
+        feats = dinov2_features(views, params, onnx, threads)
+        align = feats["align_all"][a_views]
         rule = "pca"
         # the surface alignment method compares per-vertex WKS whatever the view backend
-        out["vertex_descriptor"] = wave_kernel_signature(mesh["vertices"], mesh["faces"], params["embedded_n_eigenpairs"],
+        feats["vertex_descriptor"] = wave_kernel_signature(mesh["vertices"], mesh["faces"], params["embedded_n_eigenpairs"],
                                                          params["embedded_n_descriptors"]).astype(np.float32)
-    empty = np.flatnonzero(~out["foreground"].any(axis=(1, 2)))
+    empty = np.flatnonzero(~feats["foreground"].any(axis=(1, 2)))
     if len(empty):
         log.warning("%s: %d of %d views have no foreground patch (first: view %d)", views_path, len(empty),
-                    len(out["foreground"]),
+                    len(feats["foreground"]),
                     empty[0])
-    gh, gw = out["foreground"].shape[1:]
+    gh, gw = feats["foreground"].shape[1:]
     write_artifact(
-        out_path,
+        out,
         "vit-features",
         {
-            "match": out["match"].astype(np.float16),
+            "match": feats["match"].astype(np.float16),
             "align": align.astype(np.float16),
             "align_view": a_views,
-            "foreground": out["foreground"],
-            "saliency": out["saliency"].astype(np.float32),
-            "vertex_descriptor": out["vertex_descriptor"],
+            "foreground": feats["foreground"],
+            "saliency": feats["saliency"].astype(np.float32),
+            "vertex_descriptor": feats["vertex_descriptor"],
         },
         params=params,
         inputs={"views": views_path, "intake": intake_path},
         attrs={"backend": backend, "foreground_rule": rule, "patch_size": int(params["patch_size"]),
                "grid_h": int(gh), "grid_w": int(gw), "n_yaw": int(views["n_yaw"]), "n_roll": int(views["n_roll"])},
-        code_fingerprint=code_fingerprint,
-        clock=clock,
+        code_fingerprint=ctx.fingerprint,
+        clock=ctx.clock,
     )
     log.info("%s: backend %s, %d views, %dx%d patches, descriptor %d", views_path, backend,
-             len(out["foreground"]), gh, gw, out["match"].shape[-1])
+             len(feats["foreground"]), gh, gw, feats["match"].shape[-1])
     return {"backend": backend}

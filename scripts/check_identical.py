@@ -85,8 +85,11 @@ def _attrs(h5, root: Path, repo: str | None) -> dict:
         if key == "inputs_json":
             roles = json.loads(value)
             for entry in roles.values():
+                path = Path(entry["path"])
+                if not path.is_absolute() and repo:  # a run with a relative results folder, from its checkout
+                    path = Path(repo) / path
                 try:
-                    entry["path"] = "<results>/" + str(Path(entry["path"]).resolve().relative_to(root))
+                    entry["path"] = "<results>/" + str(path.resolve().relative_to(root))
                     del entry["sha256"]
                 except ValueError:
                     pass  # a dataset file outside the results folder: same path and bytes in both runs
@@ -140,24 +143,23 @@ def compare(before: Path, after: Path, repos=(None, None)) -> int:
     patterns = ("*.h5", "*.txt", "*.vts")
     files_a = {p.relative_to(before) for pat in patterns for p in before.rglob(pat) if "logs" not in p.parts}
     files_b = {p.relative_to(after) for pat in patterns for p in after.rglob(pat) if "logs" not in p.parts}
-    failures = 0
-    for rel in sorted(files_a ^ files_b):
+    missing = sorted(files_a ^ files_b)
+    for rel in missing:
         print(f"MISSING {rel} only in {'before' if rel in files_a else 'after'}")
-        failures += 1
+    differing = 0
     for rel in sorted(files_a & files_b):
         if rel.suffix == ".h5":
             problems = compare_file(before / rel, after / rel, before, after, repos)
         else:
             problems = [] if (before / rel).read_bytes() == (after / rel).read_bytes() else ["contents differ"]
         if problems:
-            failures += 1
+            differing += 1
             print(f"DIFFERS {rel}")
             for p in problems:
                 print(f"    {p}")
-    n = len(files_a & files_b)
-    print(f"{n - failures if failures <= n else 0} of {len(files_a | files_b)} files identical"
-          f"{'' if failures else ' (all)'}")
-    return 1 if failures else 0
+    common = len(files_a & files_b)
+    print(f"{common - differing} of {common} files in both trees identical; {len(missing)} in one tree only")
+    return 1 if differing or missing else 0
 
 
 def main() -> None:

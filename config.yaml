@@ -140,11 +140,13 @@ distill_map:
 
 refine_map:
   enabled: true
+  start: guided
+  guide_weight: 1.0
   k_init: 20
   k_final: 100
   step: 4
   max_inv_increase: 0.25
-  max_displacement: 0.1
+  max_displacement: 0.25
   iterations: 2000
   lr: 1.0e-3
   n_matches: 512

@@ -49,7 +49,7 @@ def zoomout_vertex_map(V_src, F_src, V_tgt, F_tgt, preset: str = "readme") -> np
     pre, fit, zo = ZOOMOUT_PRESETS[preset]
     # pyFM's point-to-point map goes from mesh2 to mesh1, so the target is mesh1.
     fm = FunctionalMapping(TriMesh(np.asarray(V_tgt), np.asarray(F_tgt)), TriMesh(np.asarray(V_src), np.asarray(F_src)))
-    with _seeded_default_rng(0):
+    with seeded_default_rng(0):
         fm.preprocess(**pre, verbose=False)
         fm.fit(**fit, verbose=False)
         refined = fm.zoomout_refine(**zo, verbose=False)
@@ -57,7 +57,7 @@ def zoomout_vertex_map(V_src, F_src, V_tgt, F_tgt, preset: str = "readme") -> np
 
 
 @contextlib.contextmanager
-def _seeded_default_rng(seed: int):
+def seeded_default_rng(seed: int):
     """``np.random.default_rng()`` seeded while pyFM runs. Its farthest-point sampling (zoomout_refine with
     ``subsample``, the paper preset) starts at a vertex of an unseeded generator, and scipy's eigsh (the
     Laplace-Beltrami basis) starts ARPACK from one: the same pair gave maps that disagree on a quarter of the

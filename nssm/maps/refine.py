@@ -6,9 +6,19 @@ but its accuracy is bounded by the fuzzy matches it was distilled from. ZoomOut 
 right on a third of the FAUST pairs. Started from *our* map it inherits our orientation:
 
 1. our dense map A -> B (and B -> A) as a sparse pull-back matrix ``Pi (n_A, n_B)`` (barycentric
-   rows), and from it the functional map ``C = Phi_A^T M_A Pi Phi_B`` at ``k_init`` eigenfunctions;
-2. ZoomOut from ``k_init`` to ``k_final`` (pyFM's ``zoomout_refine``: alternate pointwise map and
-   functional map, growing the basis by ``step``), in both directions;
+   rows);
+2. a start for ZoomOut, one of two (``start``):
+
+   * ``guided`` (the default): the functional map pyFM's README quick start fits (the ``zoomout``
+     baseline's: WKS descriptors, Laplacian and descriptor commutativity, orientation term), with
+     three descriptors more: B's coordinate functions paired with their pull-backs ``Pi X_B`` through
+     our map. WKS alone is blind to left and right (a reflection preserves it); our map's image
+     coordinates are not, and, projected on 30 eigenfunctions, their noise is filtered out. Then
+     ZoomOut as the baseline runs it (30 -> 100 in steps of 5);
+   * ``our_map``: the functional map read off our map, ``C = Phi_A^T M_A Pi Phi_B`` at ``k_init``
+     eigenfunctions, then ZoomOut to ``k_final`` in steps of ``step``. It stays closer to our map and
+     inherits its errors: on FAUST tr_reg_004 -> tr_reg_009 (our map 0.159) it reached 0.127 where
+     ``guided`` reached 0.031 (bench/results/refine_start_faust_r.md);
 3. a per-pair check that needs no ground truth (:func:`accept_refinement`): the refined map must
    not reverse orientation (the 3D inversion test of :func:`nssm.evaluation.metrics.inversions`) nor move far
    from our map (mean displacement, on B, in sqrt(area) units). Where it fails, our map is kept.
@@ -37,16 +47,26 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class RefineParams:
-    """``k_init``: eigenfunctions of the functional map read off our map; ``k_final``: after ZoomOut
+    """``start``: ``guided`` or ``our_map`` (module docstring); ``guide_weight``: scale of the guiding
+    descriptors against WKS's (each column has unit L2 norm before it); ``k_init``: eigenfunctions of the functional map read off our map; ``k_final``: after ZoomOut
     (``step`` per iteration); ``max_inv_increase``: largest allowed rise of the 3D inversion fraction
     over our map's; ``max_displacement``: largest allowed mean distance (sqrt(area) of B) between a
     vertex's image under our map and under the refined one."""
 
+    start: str = "guided"
+    guide_weight: float = 1.0
     k_init: int = 20
     k_final: int = 100
     step: int = 4
-    max_inv_increase: float = 0.05
-    max_displacement: float = 0.1
+    max_inv_increase: float = 0.25
+    max_displacement: float = 0.25
+
+    def __post_init__(self):
+        if self.start not in STARTS:
+            raise ValueError(f"refine_map.start must be one of {', '.join(STARTS)}, not {self.start!r}")
+
+
+STARTS = ("guided", "our_map")
 
 
 def pullback_matrix(face: np.ndarray, bary: np.ndarray, F_target: np.ndarray, n_target: int) -> sp.csr_matrix:
@@ -81,6 +101,32 @@ def zoomout_from_map(mesh_src, mesh_tgt, pullback: sp.csr_matrix, params: Refine
     return np.asarray(p2p, np.int64)
 
 
+def guided_zoomout(V_src, F_src, V_tgt, F_tgt, pullback: sp.csr_matrix, params: RefineParams) -> np.ndarray:
+    """The ``guided`` start: pyFM's README fit with our map's image coordinates as extra descriptors, then
+    its ZoomOut; returns the vertex map src -> tgt ``(n_src,) int64``."""
+    from pyFM.functional import FunctionalMapping
+    from pyFM.mesh import TriMesh
+
+    from nssm.baselines.zoomout import ZOOMOUT_PRESETS
+
+    pre, fit, zoom = ZOOMOUT_PRESETS["readme"]
+    # a small mesh has fewer eigenpairs than the preset asks for: fewer processed, fewer ZoomOut steps
+    k_max = min(pre["k_process"], len(V_src) - 2, len(V_tgt) - 2)
+    pre = dict(pre, k_process=k_max, k_descr=min(128, k_max))
+    zoom = dict(zoom, nit=max(0, min(zoom["nit"], (k_max - fit["K"]) // zoom["step"])))
+    # pyFM's point-to-point map goes from mesh2 to mesh1: the target is mesh1
+    fm = FunctionalMapping(TriMesh(np.asarray(V_tgt, np.float64), np.asarray(F_tgt, np.int64)),
+                           TriMesh(np.asarray(V_src, np.float64), np.asarray(F_src, np.int64)))
+    fm.preprocess(**pre, verbose=False)
+    coords = np.asarray(V_tgt, np.float64) - np.asarray(V_tgt, np.float64).mean(axis=0)
+    fm.add_descriptors(coords, pullback @ coords)  # unit L2 norm per column, as WKS's
+    fm.descr1[:, -3:] *= params.guide_weight
+    fm.descr2[:, -3:] *= params.guide_weight
+    fm.fit(**fit, verbose=False)
+    refined = fm.zoomout_refine(**zoom, verbose=False)
+    return np.asarray(fm.get_p2p(FM=refined), np.int64)
+
+
 def mean_displacement(V_t, F_t, old_map, new_map) -> float:
     """Mean Euclidean distance between the images of every source vertex under two dense maps, in
     units of sqrt(area) of the target."""
@@ -106,19 +152,33 @@ def refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams = Ref
     vertex where a direction was rejected); ``accepted_ab`` / ``accepted_ba`` bool and
     ``reason_ab`` / ``reason_ba``; ``inv_*_before/after``, ``displacement_*``, ``seconds``.
     """
+    from nssm.baselines.zoomout import seeded_default_rng
+
     t0 = time.perf_counter()
     VA, VB = np.asarray(VA, np.float64), np.asarray(VB, np.float64)
     FA, FB = np.asarray(FA, np.int64), np.asarray(FB, np.int64)
-    k = max(params.k_final, params.k_init) + params.step
-    mesh_a, mesh_b = spectral_mesh(VA, FA, k), spectral_mesh(VB, FB, k)
+    with seeded_default_rng(0):  # scipy's eigsh starts from an unseeded vector otherwise
+        out = _refine_both(VA, FA, VB, FB, map_ab, map_ba, params)
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def _refine_both(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams) -> dict:
+    if params.start == "our_map":
+        k = max(params.k_final, params.k_init) + params.step
+        mesh_a, mesh_b = spectral_mesh(VA, FA, k), spectral_mesh(VB, FB, k)
     out = {}
-    for tag, (ms, mt, Vs, Fs, Vt, Ft, dense) in {
-        "ab": (mesh_a, mesh_b, VA, FA, VB, FB, map_ab),
-        "ba": (mesh_b, mesh_a, VB, FB, VA, FA, map_ba),
+    for tag, (Vs, Fs, Vt, Ft, dense) in {
+        "ab": (VA, FA, VB, FB, map_ab),
+        "ba": (VB, FB, VA, FA, map_ba),
     }.items():
         dense = (np.asarray(dense[0], np.int64), np.asarray(dense[1], np.float64))
         pull = pullback_matrix(*dense, Ft, len(Vt))
-        vmap = zoomout_from_map(ms, mt, pull, params)
+        if params.start == "our_map":
+            ms, mt = (mesh_a, mesh_b) if tag == "ab" else (mesh_b, mesh_a)
+            vmap = zoomout_from_map(ms, mt, pull, params)
+        else:
+            vmap = guided_zoomout(Vs, Fs, Vt, Ft, pull, params)
         refined = vertex_map_to_dense(vmap, len(Vt), Ft)
         inv_old = inversions(Fs, Vt, Ft, dense).inv
         inv_new = inversions(Fs, Vt, Ft, refined).inv
@@ -129,7 +189,6 @@ def refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams = Ref
         log.info("refine %s: inv %.4f -> %.4f, displacement %.4f: %s", tag, inv_old, inv_new, disp, reason)
         out.update({f"vertex_{tag}": vmap, f"accepted_{tag}": ok, f"reason_{tag}": reason,
                     f"inv_{tag}_before": inv_old, f"inv_{tag}_after": inv_new, f"displacement_{tag}": disp})
-    out["seconds"] = time.perf_counter() - t0
     return out
 
 

@@ -1,4 +1,4 @@
-"""refine-map (per pair): ZoomOut started from distill-map's dense maps (both directions, each checked
+"""refine-map (per pair): ZoomOut guided by distill-map's dense maps (both directions, each checked
 without ground truth: no orientation reversal, no large move away from our map), then h distilled
 again from distill-map's weights with the accepted refined correspondences as matches, so the final
 dense maps A -> B and B -> A are seamless and bijective again. Checkpoints beside the output.
@@ -27,7 +27,7 @@ LAYOUTS = (
     Layout(
         stage="refine-map",
         doc=(
-            "One per pair. ZoomOut (pyFM) started from distill-map's dense maps, checked per direction without ground "
+            "One per pair. ZoomOut (pyFM) guided by distill-map's dense maps (refine_map.start), checked per direction without ground "
             "truth (3D inversions, displacement from our map; nssm.maps.refine), then h distilled again from distill-map's "
             "weights with the accepted refined vertex correspondences as matches; the final dense maps as in "
             "distill-map. Where both directions are rejected, distill-map's maps are copied (attr `refined` false)."

@@ -98,3 +98,26 @@ def test_a_mirrored_map_is_reported_as_inverted():
     assert inversions(F, V, F, mirror).inv > 0.95
     assert inversions(F, V, F, identity_map(len(V), F)).inv == 0.0
     assert mean_displacement(V, F, identity_map(len(V), F), mirror) > 0.1
+
+
+def test_guided_start_keeps_the_orientation_of_our_map():
+    """WKS cannot tell the ellipsoid from its mirror images: unguided, ZoomOut lands on one of its
+    symmetries for most vertices. The guiding descriptors (B's coordinates pulled back through our
+    noisy map) pick the identity out of the eight."""
+    from nssm.baselines.zoomout import seeded_default_rng
+    from nssm.maps.refine import guided_zoomout
+
+    V, F = ellipsoid(2)
+    noisy = _scrambled_identity(V, F, 0.5)
+    pull = pullback_matrix(*vertex_map_to_dense(noisy, len(V), F), F, len(V))
+    identity = np.arange(len(V))
+    with seeded_default_rng(0):
+        unguided = guided_zoomout(V, F, V, F, pull, RefineParams(guide_weight=0.0))
+        guided = guided_zoomout(V, F, V, F, pull, RefineParams(guide_weight=1.0))
+    assert np.mean(unguided == identity) < 0.5
+    assert np.mean(guided == identity) > 0.97
+
+
+def test_start_must_be_known():
+    with pytest.raises(ValueError, match="refine_map.start"):
+        RefineParams(start="zoomout")

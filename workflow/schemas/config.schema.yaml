@@ -570,7 +570,7 @@ properties:
     additionalProperties: false
     default: {}
     description: >
-      Spectral refinement of our map (per pair, after distill-map): ZoomOut (pyFM) started from
+      Spectral refinement of our map (per pair, after distill-map): ZoomOut (pyFM) guided by
       distill-map's dense maps, each direction checked without ground truth, then h distilled again
       from distill-map's weights with the refined vertex correspondences as matches (nssm/maps/refine.py,
       nssm/stages/refine_map.py). The method nssm is this stage's map when enabled, nssm_distill the map
@@ -582,21 +582,38 @@ properties:
         description: >
           Run refine-map and score its map as nssm (distill-map's as nssm_distill). false: nssm is
           distill-map's map and the stage is not in the DAG.
+      start:
+        type: string
+        enum: [guided, our_map]
+        default: guided
+        description: >
+          ZoomOut's start. guided: the functional map the zoomout baseline fits (pyFM's README: WKS,
+          30 x 30, orientation term) with B's coordinate functions and their pull-backs through our map as
+          three more descriptors, so that our map decides left from right; then ZoomOut 30 -> 100 as the
+          baseline runs it (k_init, k_final and step are not used). our_map: the functional map read off our
+          dense map at k_init eigenfunctions, ZoomOut to k_final (bench/results/refine_start_faust_r.md).
+      guide_weight:
+        type: number
+        minimum: 0
+        default: 1.0
+        description: >
+          start guided: scale of the three guiding descriptors (each of unit L2 norm, as each of the 50 WKS
+          ones); 0 is the zoomout baseline's fit.
       k_init:
         type: integer
         minimum: 2
         default: 20
-        description: Eigenfunctions of the functional map read off our dense map (ZoomOut's start).
+        description: start our_map - eigenfunctions of the functional map read off our dense map.
       k_final:
         type: integer
         minimum: 2
         default: 100
-        description: Eigenfunctions after ZoomOut.
+        description: start our_map - eigenfunctions after ZoomOut.
       step:
         type: integer
         minimum: 1
         default: 4
-        description: Eigenfunctions added per ZoomOut iteration.
+        description: start our_map - eigenfunctions added per ZoomOut iteration.
       max_inv_increase:
         type: number
         minimum: 0
@@ -608,10 +625,12 @@ properties:
       max_displacement:
         type: number
         minimum: 0
-        default: 0.1
+        default: 0.25
         description: >
           A direction is rejected when its images move this far from our map's on average (in units of
-          sqrt(area) of the target): ZoomOut then found another map than ours, not a refinement of it.
+          sqrt(area) of the target): ZoomOut then found another map than ours, not a refinement of it. With
+          start guided, the accepted refinements of 13 FAUST pairs moved 0.02-0.19, about our map's own
+          error there, and each was more accurate than our map (bench/results/refine_start_faust_r.md).
       iterations:
         type: integer
         minimum: 1

@@ -1,8 +1,10 @@
-"""Is refine-map's ground-truth-free check right? ZoomOut from our map with the check switched off.
+"""Is refine-map's ground-truth-free check right, and which ZoomOut start is better? Unchecked ZoomOut from our map.
 
 For pairs whose distill-map artifacts exist (a finished batch), runs the spectral part of refine-map
-(:func:`nssm.maps.refine.refine_dense_maps`) with and without the check and scores the vertex maps against
-the ground truth: where the check rejects, the unchecked map should be worse than ours.
+(:func:`nssm.maps.refine.refine_dense_maps`) with the check switched off, once per start (``--starts``), and
+scores the vertex maps against the ground truth beside our map and, where its artifact exists, the
+``zoomout`` baseline (pyFM's README run, unguided). The check's decision (config.yaml's thresholds) is shown
+per start: where it rejects, the unchecked map should be worse than ours.
 
     python bench/bench_refine_check.py --results /tmp/r/results --dataset tosca_noniso \
         --pairs 8_gorilla_01:8_man_01,8_gorilla_01:8_man_02 --out bench/results/refine_check_tosca.md
@@ -11,6 +13,7 @@ the ground truth: where the check rejects, the unchecked map should be worse tha
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 from benchlib import command_line, publish
@@ -23,6 +26,7 @@ def main():
     parser.add_argument("--results", type=Path, required=True)
     parser.add_argument("--dataset", required=True)
     parser.add_argument("--pairs", required=True, help="src:tgt,src:tgt,...")
+    parser.add_argument("--starts", nargs="+", default=["guided", "our_map"], help="refine_map.start values")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
 
@@ -35,21 +39,23 @@ def main():
     from nssm.artifact import read_artifact
     from nssm.config import stage_params, validate_config
     from nssm.evaluation.evaluate import load_ground_truth
-    from nssm.maps.refine import RefineParams, refine_dense_maps
+    from nssm.config import typed_params
+    from nssm.maps.refine import RefineParams, accept_refinement, refine_dense_maps
 
     cfg = validate_config(yaml.safe_load((REPO / "config.yaml").read_text()))
     entry = cfg["datasets"][args.dataset]
     root = Path(entry["root"]) if Path(entry["root"]).is_absolute() else REPO / entry["root"]
-    p = stage_params(cfg, "refine_map", args.dataset)
-    checked = RefineParams(k_init=p["k_init"], k_final=p["k_final"], step=p["step"],
-                           max_inv_increase=p["max_inv_increase"], max_displacement=p["max_displacement"])
-    unchecked = RefineParams(k_init=p["k_init"], k_final=p["k_final"], step=p["step"], max_inv_increase=1e9,
-                             max_displacement=1e9)
+    checked = typed_params(RefineParams, stage_params(cfg, "refine_map", args.dataset))
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout.strip()
-    lines = [f"# refine-map's check on {args.dataset}", "", f"`{command_line()}` at commit {commit}.", "",
-             "Acc (direct) of our distilled map, of ZoomOut's vertex map started from it, and what the check decided "
-             "(inversions: 3D test; displacement: mean distance between the two maps' images / sqrt(area)).", "",
-             "| pair | ours (distill-map) | ZoomOut from ours, unchecked | displacement A->B | check |", "|---|---|---|---|---|"]
+    lines = [f"# refine-map's starts and check on {args.dataset}", "", f"`{command_line()}` at commit {commit}.", "",
+             "Acc (direct) of our distilled map, of ZoomOut's vertex map A -> B per start with the check off, and of "
+             "the `zoomout` baseline (pyFM's README run, no guidance) where its artifact exists. Per start, the "
+             "displacement (mean distance between the images under our map and ZoomOut's / sqrt(area)) and the "
+             f"check's decision with config.yaml's thresholds (max_inv_increase {checked.max_inv_increase}, "
+             f"max_displacement {checked.max_displacement}).", ""]
+    head = ["pair", "ours (distill-map)"] + [f"{s} (unchecked)" for s in args.starts] + ["zoomout baseline"]
+    head += [f"{s}: displacement, check" for s in args.starts]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     base = args.results / args.dataset
     for pair in args.pairs.split(","):
         src, tgt = pair.split(":")
@@ -64,11 +70,19 @@ def main():
         def acc(dense):
             return metrics.accuracy(VB, FB, dense, truth.x, truth.y, truth.y_sym, solver=solver).acc
 
-        free = refine_dense_maps(VA, FA, VB, FB, mab, mba, unchecked)
-        decision = refine_dense_maps(VA, FA, VB, FB, mab, mba, checked)
-        zo = metrics.vertex_map_to_dense(free["vertex_ab"], len(VB), FB)
-        lines.append(f"| {src} -> {tgt} | {acc(mab):.4f} | {acc(zo):.4f} | {free['displacement_ab']:.3f} | "
-                     f"{decision['reason_ab']} |")
+        accs, checks = [], []
+        for start in args.starts:
+            free = refine_dense_maps(VA, FA, VB, FB, mab, mba, dataclasses.replace(
+                checked, start=start, max_inv_increase=1e9, max_displacement=1e9))
+            _, reason = accept_refinement(free["inv_ab_before"], free["inv_ab_after"], free["displacement_ab"], checked)
+            accs.append(f"{acc(metrics.vertex_map_to_dense(free['vertex_ab'], len(VB), FB)):.4f}")
+            checks.append(f"{free['displacement_ab']:.3f}, {reason}")
+        zo_path = base / "pairs" / src / tgt / "baseline-zoomout.h5"
+        zo = "-"
+        if zo_path.exists():
+            z = read_artifact(zo_path, "baseline-zoomout")
+            zo = f"{acc((z['map_ab_face'], z['map_ab_bary'])):.4f}"
+        lines.append("| " + " | ".join([f"{src} -> {tgt}", f"{acc(mab):.4f}", *accs, zo, *checks]) + " |")
         print(lines[-1], flush=True)
     publish(lines, args.out)
 

@@ -152,6 +152,7 @@ refine_map:
   n_matches: 512
   weight_smooth: 0.1
   fourier_octaves: 0
+  relayout_b: true
   outlier_every: 0
   outlier_fraction: 0.0
   seed: 0

@@ -23,8 +23,11 @@ right on a third of the FAUST pairs. Started from *our* map it inherits our orie
    not reverse orientation (the 3D inversion test of :func:`nssm.evaluation.metrics.inversions`) nor move far
    from our map (mean displacement, on B, in sqrt(area) units). Where it fails, our map is kept.
 
-The refined vertex correspondences then become the matches of a second, warm-started
-distillation (:mod:`nssm.stages.refine_map`), so the final map is again seamless and bijective.
+The refined vertex correspondences then become the matches of a second distillation
+(:mod:`nssm.stages.refine_map`), so the final map is again seamless and bijective. Before it, B's
+cones move to where the refined map puts A's (:func:`transferred_cones`) and B is laid out again: the
+distillation pins each cone of A onto a cone of B, and cones chosen from the fuzzy matches sit 0.02-0.36
+sqrt(area) away from the true images on FAUST, which pulled the whole distilled map off.
 
 pyFM (``pyfmaps``) does the Laplace-Beltrami bases and the ZoomOut iterations; it is the library
 the baseline uses too, so both sides of the comparison share one implementation.
@@ -211,3 +214,14 @@ def vertex_matches(vertex_ab: np.ndarray, vertex_ba: np.ndarray, FA: np.ndarray,
     sf, sb = vertex_map_to_dense(src, nA, FA)
     tf, tb = vertex_map_to_dense(tgt, nB, FB)
     return {"src_face": sf, "src_bary": sb, "tgt_face": tf, "tgt_bary": tb}
+
+
+def transferred_cones(cones_a, VA, vertex_ab, vertex_ba, use_ab: bool) -> np.ndarray:
+    """The vertices of B where the refined map puts A's cones: ``vertex_ab[cones_a]`` when the A -> B
+    direction was accepted, else the vertex of B whose B -> A image lies nearest each cone (in 3D).
+    ``(3,) int64``; it may repeat a vertex when the map folds (the caller checks)."""
+    cones_a = np.asarray(cones_a, np.int64)
+    if use_ab:
+        return np.asarray(vertex_ab, np.int64)[cones_a]
+    images = np.asarray(VA, np.float64)[np.asarray(vertex_ba, np.int64)]  # (n_B, 3)
+    return np.array([int(np.argmin(np.linalg.norm(images - VA[c], axis=1))) for c in cones_a], np.int64)

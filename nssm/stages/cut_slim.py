@@ -59,30 +59,15 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
 
     intake_path, cones_path, side = inputs["intake"], inputs["cones"], ctx.options["side"]
     from nssm.artifact import read_artifact, write_artifact
-    from nssm.param.cut import cut_to_square
-    from nssm.param.slim import parameterise
+    from nssm.param.square import slim_kwargs, square_layout
 
     mesh = read_artifact(intake_path, "intake", fields=["vertices", "faces"])
     cones = read_artifact(cones_path, "cone-selection")
     cone_vertices = cones["vertices_a"] if side == "A" else cones["vertices_b"]
     centre = int(cones.attrs["centre"])
-    cut = cut_to_square(mesh["vertices"], mesh["faces"], cone_vertices, centre)
-    param = parameterise(cut, max_iters=params["slim_max_iterations"], rel_tol=params["slim_rel_tol"],
-                         soft_p=params["slim_soft_p"], tutte_reweight_iterations=params["tutte_reweight_iterations"])
-    report = param.report.as_dict()
-    arrays = {
-        "uv": np.asarray(param.uv, dtype=np.float64),
-        "xyz": np.asarray(cut.V, dtype=np.float64) * param.scale,
-        "faces": np.asarray(cut.F, dtype=np.int64),
-        "vertex_origin": np.asarray(cut.vertex_origin, dtype=np.int64),
-        "boundary": np.asarray(cut.boundary, dtype=np.int64),
-        "corners": np.asarray(cut.corners, dtype=np.int64),
-        "twins": np.asarray(cut.twins, dtype=np.int64),
-        "twin_pivot": np.asarray(cut.twin_pivot, dtype=np.float64),
-        "twin_angle": np.asarray(cut.twin_angle, dtype=np.float64),
-    }
+    arrays, scale, report = square_layout(mesh["vertices"], mesh["faces"], cone_vertices, centre, **slim_kwargs(params))
     write_artifact(out, "cut-slim", arrays, params=params, inputs={"intake": intake_path, "cones": cones_path},
-                   attrs={"side": side, "C": float(param.scale), "centre": centre,
+                   attrs={"side": side, "C": scale, "centre": centre,
                           "cones": json.dumps(np.asarray(cone_vertices).tolist()),
                           "n_flipped": int(report["n_flipped"]), "fallback": bool(report["fallback"]),
                           "report_json": json.dumps(report, default=float)},
@@ -90,4 +75,5 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
     log.info("side %s: %d cut vertices, %d flipped, SLIM %d iterations, fallback %s, symmetric Dirichlet %.3g",
              side, len(arrays["uv"]), report["n_flipped"], report["slim_iterations"], report["fallback"],
              report["symmetric_dirichlet"])
-    return param
+    return report
+

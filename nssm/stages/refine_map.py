@@ -11,6 +11,8 @@ import json
 import logging
 from pathlib import Path
 
+import numpy as np
+
 from nssm.layout import DENSE_MAP_FIELDS, MAP_STAT_ATTRS, Field, Layout, loss_fields
 from nssm.config import typed_params
 from nssm.cli import Context, StageSpec
@@ -37,6 +39,7 @@ LAYOUTS = (
             Field("zoomout_vertex_ba", "int64", ("n_b",), "ZoomOut's vertex map B -> A (likewise)"),
             *loss_fields(optional=True),  # of the second distillation; absent when nothing was refined
             Field("mapped_uv_a", "float64", ("n_cut_a", 2), "h of every cut vertex of A (before the warp)"),
+            Field("cones_b", "int64", (3,), "B's cones in the layout the final h maps onto (moved where relayout_b)"),
             Field("h_weights", "float32", ("p",), "parameters of the final h, flattened in module order"),
         ),
         attrs=(
@@ -52,6 +55,8 @@ LAYOUTS = (
             ("inv_ba_after", "the same for ZoomOut's vertex map"),
             ("displacement_ba", "mean distance between the two B -> A images, / sqrt(area(A))"),
             *MAP_STAT_ATTRS,
+            ("relayout_b", "B was cut and laid out again with its cones at the refined images of A's, h distilled afresh"),
+            ("relayout_reason", "what was done about B's layout, and why"),
             ("iterations", "iterations of the second distillation (0 when not refined)"),
             ("train_seconds", "seconds of its training loop (0 when not refined)"),
             ("n_refined_matches", "matches it was distilled from"),
@@ -97,6 +102,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     attrs["zoomout_seconds"] = float(ref["seconds"])
     inputs = {"intake_a": intake_a_path, "intake_b": intake_b_path, "cut_a": cut_a_path, "cut_b": cut_b_path,
               "distill": distill_path, **({"surface_b": surface_b_path} if surface_b_path else {})}
+    cones_b = np.asarray(json.loads(read_artifact(cut_b_path, "cut-slim", fields=[]).attrs["cones"]), np.int64)
+    relayout_reason = "nothing refined"
     if refined:
         cut_a, art_a = read_cut_side(cut_a_path)
         cut_b, art_b = read_cut_side(cut_b_path)
@@ -120,7 +127,14 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
             checkpoint_every=dparams["checkpoint_every"],
         )
         octaves = params["fourier_octaves"]
-        if octaves:  # a fresh h with Fourier input features: no warm start (another architecture)
+        new_cut_b, new_cones_b, relayout_reason = None, None, "off (refine_map.relayout_b false)"
+        if params["relayout_b"]:
+            new_cut_b, new_cones_b, relayout_reason = relayout_b(VA, VB, FB, art_a, art_b, ref)
+        if new_cut_b is not None:  # a fresh h onto B's new layout, B's piecewise-linear surface (f_B fits the old one)
+            cut_b, cones_b = new_cut_b, new_cones_b
+            config, start, surfaces = MapNetConfig(**json.loads(d.attrs["h_config_json"])), None, None
+            dp = dataclasses.replace(dp, warmup=dparams["warmup"])
+        elif octaves:  # a fresh h with Fourier input features: no warm start (another architecture)
             config, start = MapNetConfig(fourier_octaves=octaves), None
             dp = dataclasses.replace(dp, warmup=dparams["warmup"])
         else:
@@ -139,7 +153,9 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         stats = {k: int(d.attrs[k]) for k in MAP_STATS}
         attrs.update(stats, iterations=0, train_seconds=0.0, n_refined_matches=0)
         checkpoint = None
-    attrs["refined"] = refined
+    attrs.update(refined=refined, relayout_b=relayout_reason.startswith("B laid out again"),
+                 relayout_reason=relayout_reason)
+    arrays["cones_b"] = cones_b
     attrs["h_config_json"] = json.dumps(result.model_config.__dict__) if refined else d.attrs["h_config_json"]
     write_artifact(out, "refine-map", arrays, params=params, seed=params["seed"], inputs=inputs, attrs=attrs,
                    code_fingerprint=ctx.fingerprint, clock=ctx.clock)
@@ -148,6 +164,30 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     log.info("refine-map: %s (A->B %s; B->A %s); flipped %d, overlap %d", "refined" if refined else "kept distill-map's maps",
              ref["reason_ab"], ref["reason_ba"], stats["n_flipped"], stats["n_overlap"])
     return attrs
+
+
+def relayout_b(VA, VB, FB, art_a, art_b, ref: dict):
+    """B cut and laid out again (cut-slim's settings) with its cones where the refined map puts A's:
+    ``(CutSide, cones (3,), reason)``, or ``(None, None, reason)`` where that cannot be done."""
+    from nssm.maps.distill import CutSide
+    from nssm.maps.refine import transferred_cones
+    from nssm.param.cut import CutError
+    from nssm.param.slim import ParameterisationError
+    from nssm.param.square import slim_kwargs, square_layout
+
+    cones_a = json.loads(art_a.attrs["cones"])
+    cones = transferred_cones(cones_a, VA, ref["vertex_ab"], ref["vertex_ba"], bool(ref["accepted_ab"]))
+    if len(set(cones.tolist())) < len(cones):
+        return None, None, f"the refined map sends two of A's cones to one vertex of B ({cones.tolist()}): warm start"
+    try:
+        arrays, _, report = square_layout(VB, FB, cones, int(art_b.attrs["centre"]), **slim_kwargs(art_b.params))
+    except (CutError, ParameterisationError) as e:
+        return None, None, f"B could not be laid out with the moved cones {cones.tolist()} ({e}): warm start"
+    side = CutSide(arrays["uv"], arrays["faces"], arrays["xyz"], arrays["vertex_origin"], arrays["twins"],
+                   arrays["twin_pivot"], arrays["twin_angle"])
+    log.info("refine-map: B laid out again with cones %s (were %s), %d flipped", cones.tolist(),
+             art_b.attrs["cones"], report["n_flipped"])
+    return side, cones, f"B laid out again with cones {cones.tolist()} ({report['n_flipped']} flipped)"
 
 
 def refine_params(params: dict):

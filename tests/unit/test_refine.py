@@ -121,3 +121,15 @@ def test_guided_start_keeps_the_orientation_of_our_map():
 def test_start_must_be_known():
     with pytest.raises(ValueError, match="refine_map.start"):
         RefineParams(start="zoomout")
+
+
+def test_cones_follow_the_refined_map():
+    from nssm.maps.refine import transferred_cones
+
+    V, F = ellipsoid(2)
+    shift = np.roll(np.arange(len(V)), 5)  # any vertex map A -> B
+    inverse = np.argsort(shift)  # its exact inverse B -> A
+    cones = np.array([0, 40, 100])
+    np.testing.assert_array_equal(transferred_cones(cones, V, shift, inverse, use_ab=True), shift[cones])
+    # from B -> A alone: the B vertex whose image is the cone
+    np.testing.assert_array_equal(transferred_cones(cones, V, shift, inverse, use_ab=False), shift[cones])

@@ -665,6 +665,17 @@ properties:
           gave Acc 0.030 against 0.048 warm-started on tr_reg_001 -> tr_reg_004 but 0.050 against 0.027 on
           tr_reg_000 -> tr_reg_001, and 30-238 flipped triangles in the square against 1-22: the warm start
           stays the default.
+      relayout_b:
+        type: boolean
+        default: true
+        description: >
+          Before the second distillation, move B's cones to the images of A's cones under the accepted refined
+          map, cut and lay out B again (cut_slim's settings), and distil a fresh h (distill-map's network and
+          warmup) onto that layout with B's piecewise-linear surface. The cone loss pins h(cone of A) to the
+          cone of B, so cones picked from fuzzy matches (0.02-0.36 sqrt(area) off on FAUST) pull the whole map
+          off; measured on FAUST tr_reg_004 -> tr_reg_009: 0.028 against 0.054 warm-started on the old layout
+          (bench/results/relayout_faust_r.md). false: warm-start h on cut-slim's layout of B. Where the moved
+          cones cannot be cut (two coincide), the warm start is used and the artifact says why.
       outlier_every:
         type: integer
         minimum: 0

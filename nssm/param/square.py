@@ -1,0 +1,38 @@
+"""A shape cut through its three cones and laid out seamlessly on the square: what cut-slim stores, as
+a function (cut-slim runs it once per side; refine-map again for B with B's cones moved to the images of
+A's, see :mod:`nssm.stages.refine_map`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from nssm.param.cut import cut_to_square
+from nssm.param.slim import parameterise
+
+
+def square_layout(V, F, cones, centre: int, *, slim_max_iterations: int, slim_rel_tol: float, slim_soft_p: float,
+                  tutte_reweight_iterations: int) -> tuple[dict, float, dict]:
+    """Cut ``(V, F)`` through ``cones`` (3 vertex ids; ``centre`` indexes the centre one) and lay it out
+    with SLIM. Returns the cut-slim arrays (``uv``, ``xyz`` scaled to area 4, ``faces``, ``vertex_origin``,
+    ``boundary``, ``corners``, ``twins``, ``twin_pivot``, ``twin_angle``), the scale ``C`` and SLIM's report.
+    Raises :class:`nssm.param.cut.CutError` or :class:`nssm.param.slim.ParameterisationError`."""
+    cut = cut_to_square(V, F, cones, centre)
+    param = parameterise(cut, max_iters=slim_max_iterations, rel_tol=slim_rel_tol, soft_p=slim_soft_p,
+                         tutte_reweight_iterations=tutte_reweight_iterations)
+    arrays = {
+        "uv": np.asarray(param.uv, dtype=np.float64),
+        "xyz": np.asarray(cut.V, dtype=np.float64) * param.scale,
+        "faces": np.asarray(cut.F, dtype=np.int64),
+        "vertex_origin": np.asarray(cut.vertex_origin, dtype=np.int64),
+        "boundary": np.asarray(cut.boundary, dtype=np.int64),
+        "corners": np.asarray(cut.corners, dtype=np.int64),
+        "twins": np.asarray(cut.twins, dtype=np.int64),
+        "twin_pivot": np.asarray(cut.twin_pivot, dtype=np.float64),
+        "twin_angle": np.asarray(cut.twin_angle, dtype=np.float64),
+    }
+    return arrays, float(param.scale), param.report.as_dict()
+
+
+def slim_kwargs(params: dict) -> dict:
+    """:func:`square_layout`'s keyword arguments from cut-slim's parameters (the stage's, or an artifact's)."""
+    return {k: params[k] for k in ("slim_max_iterations", "slim_rel_tol", "slim_soft_p", "tutte_reweight_iterations")}

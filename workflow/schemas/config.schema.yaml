@@ -673,9 +673,10 @@ properties:
           map, cut and lay out B again (cut_slim's settings), and distil a fresh h (distill-map's network and
           warmup) onto that layout with B's piecewise-linear surface. The cone loss pins h(cone of A) to the
           cone of B, so cones picked from fuzzy matches (0.02-0.36 sqrt(area) off on FAUST) pull the whole map
-          off; measured on FAUST tr_reg_004 -> tr_reg_009: 0.028 against 0.054 warm-started on the old layout
-          (bench/results/relayout_faust_r.md). false: warm-start h on cut-slim's layout of B. Where the moved
-          cones cannot be cut (two coincide), the warm start is used and the artifact says why.
+          off. On FAUST rows 0-7: Acc 0.042 mean (tune half 0.028) against 0.066 (0.039) warm-started on the old
+          layout, better on 6 pairs of 8, worse by 0.002 and 0.005 on 2 (bench/results/quality_faust_r.md and
+          quality_faust_r_no_relayout.md). false: warm-start h on cut-slim's layout of B. Where the moved cones
+          cannot be cut (two coincide), the warm start is used and the artifact says why.
       outlier_every:
         type: integer
         minimum: 0

@@ -1,7 +1,9 @@
 """refine-map (per pair): ZoomOut guided by distill-map's dense maps (both directions, each checked
-without ground truth: no orientation reversal, no large move away from our map), then h distilled
-again from distill-map's weights with the accepted refined correspondences as matches, so the final
-dense maps A -> B and B -> A are seamless and bijective again. Checkpoints beside the output.
+without ground truth: no orientation reversal, no large move away from our map); then B cut and laid
+out again with its cones at the refined images of A's (``relayout_b``), and h distilled afresh onto that
+layout with the accepted refined correspondences as matches (or, with ``relayout_b`` false, from
+distill-map's weights on cut-slim's layout), so the final dense maps A -> B and B -> A are seamless again.
+Checkpoints beside the output.
 """
 
 from __future__ import annotations
@@ -30,9 +32,9 @@ LAYOUTS = (
         stage="refine-map",
         doc=(
             "One per pair. ZoomOut (pyFM) guided by distill-map's dense maps (refine_map.start), checked per direction without ground "
-            "truth (3D inversions, displacement from our map; nssm.maps.refine), then h distilled again from distill-map's "
-            "weights with the accepted refined vertex correspondences as matches; the final dense maps as in "
-            "distill-map. Where both directions are rejected, distill-map's maps are copied (attr `refined` false)."
+            "truth (3D inversions, displacement from our map; nssm.maps.refine), then B laid out again with its cones at the "
+            "refined images of A's (attr `relayout_b`) and h distilled afresh with the accepted refined vertex "
+            "correspondences as matches; the final dense maps as in distill-map. Where both directions are rejected, distill-map's maps are copied (attr `refined` false)."
         ),
         fields=DENSE_MAP_FIELDS + (
             Field("zoomout_vertex_ab", "int64", ("n_a",), "ZoomOut's vertex map A -> B (our map's nearest vertex if rejected)"),

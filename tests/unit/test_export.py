@@ -203,7 +203,8 @@ def test_the_toy_ground_truth_comes_back_in_a_messy_files_numbering(tmp_path):
         "map_ab_face": map_face, "map_ab_bary": map_bary,
         "map_ba_face": np.zeros(n_b, dtype=np.int64), "map_ba_bary": np.tile([1.0, 0, 0], (n_b, 1)),
         "zoomout_vertex_ab": np.zeros(len(rows), dtype=np.int64), "zoomout_vertex_ba": np.zeros(n_b, dtype=np.int64),
-        "mapped_uv_a": np.zeros((1, 2)), "h_weights": np.zeros(1, dtype=np.float32)},
+        "mapped_uv_a": np.zeros((1, 2)), "h_weights": np.zeros(1, dtype=np.float32),
+        "cones_b": np.arange(3, dtype=np.int64)},
         params={}, attrs={"refined": True})
     out = tmp_path / "export"
     proc = subprocess.run([sys.executable, str(REPO / "stages" / "export-map.py"),

@@ -281,11 +281,9 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
     Every implemented stage must produce a readable artifact; the first stage that has not landed
     yet must fail loudly and leave no artifact. When every stage is implemented, the run succeeds.
     """
-    # distill-map's default schedule (a 200-iteration one only got level with h = identity), a short
-    # refinement; `make demo` runs the default of both
-    out = snakemake(
-        *repo_workflow(tmp_path), "demo", "--keep-going", "--config", "refine_map={iterations: 300}", check=False,
-    )
+    # the defaults, as `make demo` runs them: a 200-iteration distill-map only got level with h = identity,
+    # and refine-map distils a fresh h onto B's new layout (300 iterations left it at 0.040)
+    out = snakemake(*repo_workflow(tmp_path), "demo", "--keep-going", check=False)
     toy = tmp_path / "results" / "toy"
     chain = [(f"shapes/{shape}", stage) for stage in SHAPE_STAGES for shape in ("creature_A", "creature_B")]
     chain += [("pairs/creature_A/creature_B", stage) for stage in PAIR_STAGES]
@@ -322,7 +320,7 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
         distilled = read_artifact(pair / "evaluate-nssm_distill.h5", "evaluate")
         # The distilled and the final map must beat h = identity (the map straight through the two layouts,
         # Acc 0.046) by a clear margin (distill-map's 2000 iterations: 0.030). 200 iterations only got level
-        # with it (0.0462), and a 300-iteration warm-started refinement does not move a map that far.
+        # with it (0.0462).
         untrained = identity_h_accuracy(toy, pair)
         assert distilled.attrs["acc"] < 0.8 * untrained, (distilled.attrs["acc"], untrained)
         assert evaluation.attrs["acc"] < 0.8 * untrained and evaluation.attrs["inv"] < 0.005, (evaluation.attrs, untrained)

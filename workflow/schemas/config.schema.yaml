@@ -571,8 +571,9 @@ properties:
     default: {}
     description: >
       Spectral refinement of our map (per pair, after distill-map): ZoomOut (pyFM) guided by
-      distill-map's dense maps, each direction checked without ground truth, then h distilled again
-      from distill-map's weights with the refined vertex correspondences as matches (nssm/maps/refine.py,
+      distill-map's dense maps, each direction checked without ground truth, then B laid out again with its
+      cones at the refined images of A's and h distilled afresh with the refined vertex correspondences as
+      matches (relayout_b; else warm-started from distill-map's weights) (nssm/maps/refine.py,
       nssm/stages/refine_map.py). The method nssm is this stage's map when enabled, nssm_distill the map
       before it.
     properties:
@@ -636,9 +637,10 @@ properties:
         minimum: 1
         default: 2000
         description: >
-          Iterations of the second, warm-started distillation of h. FAUST tr_reg_000 -> tr_reg_001 (a tuning
-          pair): Acc 0.0296 after 1000 (lr 1e-3, 1024 matches a batch), 0.0271 after 2000 (512), against 0.0200
-          for ZoomOut's vertex map it is distilled from (0.072 before refinement).
+          Iterations of the second distillation of h. Warm-started (relayout_b false, an earlier start),
+          FAUST tr_reg_000 -> tr_reg_001 (a tuning pair): Acc 0.0296 after 1000 (lr 1e-3, 1024 matches a
+          batch), 0.0271 after 2000 (512). With relayout_b on the same pair: 0.030 after 2000, 0.023 after
+          4000 (a one-pair probe; the default stays 2000 for time).
       lr:
         type: number
         exclusiveMinimum: 0
@@ -659,7 +661,7 @@ properties:
         minimum: 0
         default: 0
         description: >
-          0: distil h again from distill-map's weights (same network). k > 0: a fresh h whose first layer sees
+          Only where B is not laid out again (relayout_b false, or its cones coincide). 0: distil h again from distill-map's weights (same network). k > 0: a fresh h whose first layer sees
           [p, sin(2^i pi p), cos(2^i pi p)], i < k, trained from the identity (a plain MLP is biased to smooth
           maps). Measured on FAUST tuning pairs (bench/results/quality_faust_r.md, notes there): 4 octaves
           gave Acc 0.030 against 0.048 warm-started on tr_reg_001 -> tr_reg_004 but 0.050 against 0.027 on

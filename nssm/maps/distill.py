@@ -717,8 +717,13 @@ def read_cut_side(path):
     from nssm.artifact import read_artifact
 
     a = read_artifact(path, "cut-slim")
-    side = CutSide(a["uv"], a["faces"], a["xyz"], a["vertex_origin"], a["twins"], a["twin_pivot"], a["twin_angle"])
-    return side, a
+    return cut_side(a), a
+
+
+def cut_side(arrays) -> CutSide:
+    """A :class:`CutSide` from cut-slim's arrays (an artifact, or :func:`nssm.param.square.square_layout`'s dict)."""
+    return CutSide(arrays["uv"], arrays["faces"], arrays["xyz"], arrays["vertex_origin"], arrays["twins"],
+                   arrays["twin_pivot"], arrays["twin_angle"])
 
 
 # what distill-map and refine-map report of the map they extract (extract_maps)

@@ -104,11 +104,11 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     attrs["zoomout_seconds"] = float(ref["seconds"])
     inputs = {"intake_a": intake_a_path, "intake_b": intake_b_path, "cut_a": cut_a_path, "cut_b": cut_b_path,
               "distill": distill_path, **({"surface_b": surface_b_path} if surface_b_path else {})}
-    cones_b = np.asarray(json.loads(read_artifact(cut_b_path, "cut-slim", fields=[]).attrs["cones"]), np.int64)
-    relayout_reason = "nothing refined"
+    relaid, relayout_reason = False, "nothing refined"
     if refined:
         cut_a, art_a = read_cut_side(cut_a_path)
         cut_b, art_b = read_cut_side(cut_b_path)
+        cones_b = np.asarray(json.loads(art_b.attrs["cones"]), np.int64)
         matches = vertex_matches(ref["vertex_ab"], ref["vertex_ba"], FA, FB, ref["accepted_ab"], ref["accepted_ba"])
         dparams = d.params
         surfaces = None
@@ -132,7 +132,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         new_cut_b, new_cones_b, relayout_reason = None, None, "off (refine_map.relayout_b false)"
         if params["relayout_b"]:
             new_cut_b, new_cones_b, relayout_reason = relayout_b(VA, VB, FB, art_a, art_b, ref)
-        if new_cut_b is not None:  # a fresh h onto B's new layout, B's piecewise-linear surface (f_B fits the old one)
+        relaid = new_cut_b is not None
+        if relaid:  # a fresh h onto B's new layout, B's piecewise-linear surface (f_B fits the old one)
             cut_b, cones_b = new_cut_b, new_cones_b
             config, start, surfaces = MapNetConfig(**json.loads(d.attrs["h_config_json"])), None, None
             dp = dataclasses.replace(dp, warmup=dparams["warmup"])
@@ -150,13 +151,13 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         attrs.update(stats, iterations=int(result.iterations), train_seconds=float(result.seconds),
                      n_refined_matches=int(len(matches["src_face"])))
     else:
+        cones_b = np.asarray(json.loads(read_artifact(cut_b_path, "cut-slim", fields=[]).attrs["cones"]), np.int64)
         for k in DENSE_MAP_KEYS + ("mapped_uv_a", "h_weights"):
             arrays[k] = d[k]
         stats = {k: int(d.attrs[k]) for k in MAP_STATS}
         attrs.update(stats, iterations=0, train_seconds=0.0, n_refined_matches=0)
         checkpoint = None
-    attrs.update(refined=refined, relayout_b=relayout_reason.startswith("B laid out again"),
-                 relayout_reason=relayout_reason)
+    attrs.update(refined=refined, relayout_b=relaid, relayout_reason=relayout_reason)
     arrays["cones_b"] = cones_b
     attrs["h_config_json"] = json.dumps(result.model_config.__dict__) if refined else d.attrs["h_config_json"]
     write_artifact(out, "refine-map", arrays, params=params, seed=params["seed"], inputs=inputs, attrs=attrs,
@@ -171,7 +172,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
 def relayout_b(VA, VB, FB, art_a, art_b, ref: dict):
     """B cut and laid out again (cut-slim's settings) with its cones where the refined map puts A's:
     ``(CutSide, cones (3,), reason)``, or ``(None, None, reason)`` where that cannot be done."""
-    from nssm.maps.distill import CutSide
+    from nssm.maps.distill import cut_side
     from nssm.maps.refine import transferred_cones
     from nssm.param.cut import CutError
     from nssm.param.slim import ParameterisationError
@@ -185,8 +186,7 @@ def relayout_b(VA, VB, FB, art_a, art_b, ref: dict):
         arrays, _, report = square_layout(VB, FB, cones, int(art_b.attrs["centre"]), **slim_kwargs(art_b.params))
     except (CutError, ParameterisationError) as e:
         return None, None, f"B could not be laid out with the moved cones {cones.tolist()} ({e}): warm start"
-    side = CutSide(arrays["uv"], arrays["faces"], arrays["xyz"], arrays["vertex_origin"], arrays["twins"],
-                   arrays["twin_pivot"], arrays["twin_angle"])
+    side = cut_side(arrays)
     log.info("refine-map: B laid out again with cones %s (were %s), %d flipped", cones.tolist(),
              art_b.attrs["cones"], report["n_flipped"])
     return side, cones, f"B laid out again with cones {cones.tolist()} ({report['n_flipped']} flipped)"

@@ -338,12 +338,11 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
 
 def identity_h_accuracy(toy, pair) -> float:
     """Acc of the untrained map (h = identity) through the pair's two layouts: what distillation must beat."""
-    from nssm.maps.distill import CutSide, MapNet, extract_maps
+    from nssm.maps.distill import MapNet, extract_maps, read_cut_side
     from nssm.evaluation.evaluate import evaluate_maps, load_ground_truth
 
     def side(name):
-        a = read_artifact(pair / f"cut-slim-{name}.h5", "cut-slim")
-        return CutSide(a["uv"], a["faces"], a["xyz"], a["vertex_origin"], a["twins"], a["twin_pivot"], a["twin_angle"])
+        return read_cut_side(pair / f"cut-slim-{name}.h5")[0]
 
     a = read_artifact(toy / "shapes/creature_A/intake.h5", "intake")
     b = read_artifact(toy / "shapes/creature_B/intake.h5", "intake")

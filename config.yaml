@@ -147,7 +147,7 @@ refine_map:
   step: 4
   max_inv_increase: 0.25
   max_displacement: 0.25
-  iterations: 2000
+  iterations: 4000
   lr: 1.0e-3
   n_matches: 512
   weight_smooth: 0.1

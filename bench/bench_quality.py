@@ -28,7 +28,8 @@ from benchlib import command_line, publish
 
 REPO = Path(__file__).resolve().parents[1]
 
-OURS = ("nssm", "nssm_distill")
+OURS = ("nssm", "nssm_distill", "nssm_zoomout")
+SEAMLESS = ("nssm", "nssm_distill")  # maps through the square: flips and the 2D Inv apply
 OUR_STAGES = ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "overfit-fB", "distill-map")
 
 
@@ -92,13 +93,13 @@ def half_table(rows, methods) -> list[str]:
         sym = np.array([v["acc_sym"] for v in ok])
         swaps = int(np.sum(acc > 2 * sym)) if not np.isnan(sym).all() else "-"
         flips = [v.get("flips", math.nan) for v in ok]
-        secs = ({"nssm": "seconds_refine", "nssm_distill": "seconds_distill"}.get(m))
+        secs = ({"nssm": "seconds_refine", "nssm_zoomout": "seconds_refine", "nssm_distill": "seconds_distill"}.get(m))
         s = _f(float(np.nanmean([r[secs] for r in rows if "error" not in r[m]])), 0) if secs else ""
         lines.append(
             f"| {m} | {len(ok)}/{len(rows)} | {_f(acc.mean())} | {_f(float(np.median(acc)))} | {_f(float(np.nanmean(sym)))} "
             f"| {swaps} | {_f(float(np.nanmean([v['bij'] for v in ok])))} | {_f(float(np.mean([v['inv'] for v in ok])))} "
-            f"| {'-' if m not in OURS else _f(float(np.nanmean([v.get('inv2d', math.nan) for v in ok])), 4)} "
-            f"| {'-' if m not in OURS else _f(float(np.nanmax(flips)), 0)} | {s} |")
+            f"| {'-' if m not in SEAMLESS else _f(float(np.nanmean([v.get('inv2d', math.nan) for v in ok])), 4)} "
+            f"| {'-' if m not in SEAMLESS else _f(float(np.nanmax(flips)), 0)} | {s} |")
     return lines
 
 
@@ -116,7 +117,7 @@ def main():
     parser.add_argument("--dataset", required=True)
     parser.add_argument("--rows", required=True, help="0-based rows of the pair list: 0-7 or 0,1,46,47")
     parser.add_argument("--results", type=Path, required=True)
-    parser.add_argument("--methods", nargs="+", default=["nssm", "nssm_distill", "zoomout"])
+    parser.add_argument("--methods", nargs="+", default=["nssm", "nssm_distill", "nssm_zoomout", "zoomout"])
     parser.add_argument("--no-run", action="store_true", help="only tabulate existing artifacts")
     parser.add_argument("--load", default="2 cores, this benchmark alone", help="what else ran (recorded)")
     parser.add_argument("--out", type=Path)

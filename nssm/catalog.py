@@ -70,17 +70,23 @@ class Method:
     chain: tuple[str, ...]
     shape_steps: tuple[str, ...] = SHAPE_STEPS
     seconds: tuple[str, ...] = ()
+    # a vertex map A -> B and B -> A stored in map_file under these fields, instead of its dense maps
+    vertex_fields: tuple[str, str] | None = None
 
 
 _OUR_CHAIN = ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "overfit-fA", "overfit-fB",
               "distill-map")
 
 # nssm is our final map: refine-map's where refine_map.enabled (the default), else distill-map's
-# (method_source); nssm_distill is distill-map's map before the refinement (only where refine-map runs).
+# (method_source); nssm_distill is distill-map's map before the refinement and nssm_zoomout refine-map's
+# guided ZoomOut vertex map, which the final map is distilled from (both only where refine-map runs).
+# nssm_zoomout is neither seamless nor bijective: a vertex-to-vertex map, for users who want accuracy alone.
 METHODS = (
     Method("nssm", "refine-map", "refine-map.h5", True, _OUR_CHAIN + ("refine-map",),
            seconds=PAIR_STEPS + ("refine-map",)),
     Method("nssm_distill", "distill-map", "distill-map.h5", True, _OUR_CHAIN, seconds=PAIR_STEPS),
+    Method("nssm_zoomout", "refine-map", "refine-map.h5", True, _OUR_CHAIN + ("refine-map",),
+           seconds=PAIR_STEPS + ("refine-map",), vertex_fields=("zoomout_vertex_ab", "zoomout_vertex_ba")),
     # zoomout: pyFM's README quick start (the strongest setting); zoomout_paper: as the NSSM paper ran it
     Method("zoomout", "baseline-zoomout", "baseline-zoomout.h5", False, ("baseline-zoomout",), ("intake",),
            ("baseline-zoomout",)),

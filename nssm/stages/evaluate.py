@@ -70,12 +70,19 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     o = ctx.options
     map_stage, adapter_name, root, src, tgt, method = (o[k] for k in ("map_stage", "adapter", "dataset_root", "src", "tgt", "method"))
     from nssm.artifact import read_artifact, write_artifact
+    from nssm.catalog import METHOD_BY_NAME
+    from nssm.evaluation.metrics import vertex_map_to_dense
 
     a = read_artifact(intake_a, "intake")
     b = read_artifact(intake_b, "intake")
     m = read_artifact(map_path, map_stage)
-    map_ab = (m["map_ab_face"], m["map_ab_bary"])
-    map_ba = (m["map_ba_face"], m["map_ba_bary"])
+    vertex_fields = getattr(METHOD_BY_NAME.get(method), "vertex_fields", None)
+    if vertex_fields is not None:  # a vertex map (nssm_zoomout): each vertex onto a vertex, as one-hot barycentrics
+        map_ab = vertex_map_to_dense(m[vertex_fields[0]], len(b["vertices"]), b["faces"])
+        map_ba = vertex_map_to_dense(m[vertex_fields[1]], len(a["vertices"]), a["faces"])
+    else:
+        map_ab = (m["map_ab_face"], m["map_ab_bary"])
+        map_ba = (m["map_ba_face"], m["map_ba_bary"])
     if len(map_ab[0]) != len(a["vertices"]) or len(map_ba[0]) != len(b["vertices"]):
         raise DatasetError(
             f"{map_path}: the map has {len(map_ab[0])} -> {len(map_ba[0])} rows but the pair's meshes have "

@@ -22,8 +22,9 @@ PER_SHAPE = {"intake", "render_views", "vit_features"}
 # neural_smoothness: surface_map
 PER_PAIR = {"align", "lift_matches", "cone_selection", "overfit", "distill_map", "refine_map", "baseline_icp"}
 BASELINES = {"baseline_zoomout", "baseline_icp"}  # not needed by `demo`
-# ours (nssm = refine-map's map, nssm_distill = distill-map's) and the baselines zoomout, zoomout_paper, icp
-EVALUATIONS = 5
+# ours (nssm = refine-map's map, nssm_distill = distill-map's, nssm_zoomout = refine-map's ZoomOut vertex map)
+# and the baselines zoomout, zoomout_paper, icp
+EVALUATIONS = 6
 
 
 def snakemake(*args, cwd=REPO, check=True):
@@ -83,7 +84,7 @@ def test_bim_is_in_the_dag_only_where_the_dataset_ships_its_maps(shared_data, re
 
 def test_refinement_can_be_switched_off(repo):
     jobs = planned_jobs(*repo, "all", "--config", "refine_map={enabled: false}")
-    assert "refine_map" not in jobs and jobs["evaluate"] == EVALUATIONS - 1  # nssm is distill-map's map
+    assert "refine_map" not in jobs and jobs["evaluate"] == EVALUATIONS - 2  # nssm is distill-map's map
 
 
 def test_own_meshes_are_mapped_and_exported_never_evaluated(repo):
@@ -168,7 +169,7 @@ def test_nothing_reruns_without_a_change(fake_workflow):
 def test_cut_slim_parameter_reruns_only_cut_slim_and_downstream(fake_workflow):
     jobs = planned_jobs("demo", "--config", "cut_slim={slim_max_iterations: 7}", cwd=fake_workflow)
     assert set(jobs) == DOWNSTREAM_OF_CUT
-    assert jobs["cut_slim"] == 2 and jobs["evaluate"] == 2  # nssm and nssm_distill
+    assert jobs["cut_slim"] == 2 and jobs["evaluate"] == 3  # nssm, nssm_distill and nssm_zoomout
 
 
 def test_intake_parameter_reruns_everything(fake_workflow):
@@ -318,6 +319,8 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
     if not blocked:
         evaluation = read_artifact(pair / "evaluate-nssm.h5", "evaluate")
         distilled = read_artifact(pair / "evaluate-nssm_distill.h5", "evaluate")
+        # refine-map's ZoomOut vertex map is scored too, from the vertex fields (not the dense map)
+        assert read_artifact(pair / "evaluate-nssm_zoomout.h5", "evaluate").attrs["method"] == "nssm_zoomout"
         # The distilled and the final map must beat h = identity (the map straight through the two layouts,
         # Acc 0.046) by a clear margin (distill-map's 2000 iterations: 0.030). 200 iterations only got level
         # with it (0.0462).

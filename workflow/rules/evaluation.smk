@@ -2,7 +2,8 @@
 
 # The methods (ours and the baselines), the stage that writes each one's dense maps and its file:
 # nssm.catalog.METHODS. nssm is our final map: refine-map's where refine_map.enabled (the default),
-# else distill-map's; nssm_distill is distill-map's map before the refinement.
+# else distill-map's; nssm_distill is distill-map's map before the refinement, nssm_zoomout refine-map's
+# ZoomOut vertex map (evaluate reads the fields the catalog names).
 
 
 def refine_enabled(dataset):

@@ -575,14 +575,15 @@ properties:
       cones at the refined images of A's and h distilled afresh with the refined vertex correspondences as
       matches (relayout_b; else warm-started from distill-map's weights) (nssm/maps/refine.py,
       nssm/stages/refine_map.py). The method nssm is this stage's map when enabled, nssm_distill the map
-      before it.
+      before it, nssm_zoomout the guided ZoomOut vertex map the final map is distilled from (vertex to vertex:
+      neither seamless nor bijective).
     properties:
       enabled:
         type: boolean
         default: true
         description: >
-          Run refine-map and score its map as nssm (distill-map's as nssm_distill). false: nssm is
-          distill-map's map and the stage is not in the DAG.
+          Run refine-map and score its map as nssm (distill-map's as nssm_distill, its ZoomOut vertex map as
+          nssm_zoomout). false: nssm is distill-map's map and the stage is not in the DAG.
       start:
         type: string
         enum: [guided, our_map]

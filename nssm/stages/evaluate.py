@@ -47,7 +47,7 @@ LAYOUTS = (
             Field("flipped", "bool", ("m_a",), "mapped faces of A whose orientation disagrees with B's surface"),
         ),
         attrs=(
-            ("method", "which map was evaluated (nssm or a baseline)"),
+            ("method", "which map was evaluated (nssm, nssm_distill, nssm_zoomout or a baseline: nssm.catalog.METHODS)"),
             ("src", "source shape"),
             ("tgt", "target shape"),
             ("acc", "mean direct error"),

@@ -43,6 +43,9 @@ datasets:
     overrides:
       # TOSCA stands along +Z (a standing woman spans 0.25 x 0.26 x 1.0 in x, y, z)
       intake: {up_axis: "+Z"}
+      # gorilla -> human: ZoomOut's vertex map is far less exact than on FAUST, and fitting it longer fits its
+      # errors (tuning pair 8_gorilla_03 -> 8_woman_02: 0.161 after 2000 iterations, 0.212 after 4000)
+      refine_map: {iterations: 2000}
 
 intake:
   merge_tolerance: 1.0e-10

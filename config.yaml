@@ -11,6 +11,9 @@ datasets:
     adapter: toy
     root: data/toy
     pairs: data/toy/pairs.txt
+    overrides:
+      # the demo: 2000 iterations give 0.019 against 4000's 0.018 on the toy pair, in 100 s less
+      refine_map: {iterations: 2000}
   mine:
     # One's own meshes, no ground truth: `snakemake --cores 2 maps --config run=mine` exports the map of
     # every pair of mesh files the list names (relative to root; .off/.obj/.ply/.stl).

@@ -283,7 +283,7 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
     yet must fail loudly and leave no artifact. When every stage is implemented, the run succeeds.
     """
     # the defaults, as `make demo` runs them: a 200-iteration distill-map only got level with h = identity,
-    # and refine-map distils a fresh h onto B's new layout (300 iterations left it at 0.040)
+    # and refine-map distils a fresh h onto B's new layout (the toy's 2000 iterations; 300 left it at 0.040)
     out = snakemake(*repo_workflow(tmp_path), "demo", "--keep-going", check=False)
     toy = tmp_path / "results" / "toy"
     chain = [(f"shapes/{shape}", stage) for stage in SHAPE_STAGES for shape in ("creature_A", "creature_B")]

@@ -641,7 +641,7 @@ properties:
           Iterations of the second distillation of h. With relayout_b (a fresh h), on the six FAUST tuning
           pairs (even rows 0-10): Acc 0.026 after 2000, 0.023 after 4000, better or level on each pair (h is still
           converging at 2000; seeds 0 and 1 gave 0.030 and 0.048 on tr_reg_000 -> tr_reg_001). It doubles the
-          second distillation's time (bench/results/pair_budget.md). config.yaml keeps 2000 for TOSCA (gorilla -> human: the
+          second distillation's time (bench/results/pair_budget.md). config.yaml keeps 2000 for the toy pair (0.019 against 0.018, 100 s less for the demo) and for TOSCA (gorilla -> human: the
           longer fit follows ZoomOut's errors, 0.161 -> 0.212 on its tuning pair 8_gorilla_03 -> 8_woman_02).
           Warm-started (relayout_b false), same pair: 0.0296 after 1000
           (lr 1e-3, 1024 matches a batch), 0.0271 after 2000 (512).

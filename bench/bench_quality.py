@@ -25,11 +25,16 @@ from pathlib import Path
 import numpy as np
 
 from benchlib import command_line, publish
+from nssm.catalog import METHODS
 
 REPO = Path(__file__).resolve().parents[1]
 
-OURS = ("nssm", "nssm_distill", "nssm_zoomout")
-SEAMLESS = ("nssm", "nssm_distill")  # maps through the square: flips and the 2D Inv apply
+# our maps through the square (flips and the paper's 2D Inv apply; not nssm_zoomout's vertex map), each by the
+# stage whose artifact counts its flips
+SEAMLESS = {m.name: m.map_stage for m in METHODS if m.ours and m.vertex_fields is None}
+# the pair stages' seconds column of each of our methods, by the stage that wrote its map
+SECONDS_COLUMN = {m.name: {"refine-map": "seconds_refine", "distill-map": "seconds_distill"}[m.map_stage]
+                  for m in METHODS if m.ours}
 OUR_STAGES = ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "overfit-fB", "distill-map")
 
 
@@ -61,7 +66,7 @@ def pair_row(results: Path, dataset: str, src: str, tgt: str, methods) -> dict:
             row[m] = {k: float(a.attrs[k]) for k in ("acc", "acc_sym", "bij", "inv")}
         except NssmError as exc:
             row[m] = {"error": str(exc).split(" -- ")[0]}
-    for m, stage in (("nssm", "refine-map"), ("nssm_distill", "distill-map")):
+    for m, stage in SEAMLESS.items():
         if m in row and "error" not in row[m]:
             try:
                 row[m]["flips"] = int(read_artifact(pair / f"{stage}.h5", stage, fields=["map_ab_face"]).attrs["n_flipped"])
@@ -93,7 +98,7 @@ def half_table(rows, methods) -> list[str]:
         sym = np.array([v["acc_sym"] for v in ok])
         swaps = int(np.sum(acc > 2 * sym)) if not np.isnan(sym).all() else "-"
         flips = [v.get("flips", math.nan) for v in ok]
-        secs = ({"nssm": "seconds_refine", "nssm_zoomout": "seconds_refine", "nssm_distill": "seconds_distill"}.get(m))
+        secs = SECONDS_COLUMN.get(m)
         s = _f(float(np.nanmean([r[secs] for r in rows if "error" not in r[m]])), 0) if secs else ""
         lines.append(
             f"| {m} | {len(ok)}/{len(rows)} | {_f(acc.mean())} | {_f(float(np.median(acc)))} | {_f(float(np.nanmean(sym)))} "

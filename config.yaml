@@ -156,6 +156,10 @@ refine_map:
   iterations: 4000
   lr: 1.0e-3
   n_matches: 512
+  weight_matches: 3.0e+5
+  weight_cones: 3.0e+7
+  weight_seamless: 3.0e+7
+  constraint_growth: 30.0
   weight_smooth: 0.1
   fourier_octaves: 0
   relayout_b: true

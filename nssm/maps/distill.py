@@ -359,6 +359,10 @@ class DistillParams:
     ramps the learning rate linearly over that many iterations (0 = off, as upstream): with
     the zero-initialised last layer, Adam's first full-size step moves the corners by ~0.2.
     ``jacobian``: ``analytic`` (default), ``jacrev``, ``jacfwd`` or ``fd``, see :func:`map_jacobian`.
+    ``constraint_growth``: the cone and seam weights grow geometrically over the run, from
+    ``weight_cones / constraint_growth`` (and likewise ``weight_seamless``) at the first iteration to the full
+    weights at the last (1 = constant, as upstream). A continuation: with the seams loose h follows
+    accurate matches far sooner, and the full weights at the end close the seams again (refine-map).
     ``neural_smoothness``: with neural surfaces, ``surface_map`` puts the smoothness term on the Jacobian of
     ``f_B o h o f_A^-1`` (:func:`surface_map_jacobian`), ``h`` on ``h``'s own (as with ``pl``).
     """
@@ -379,6 +383,7 @@ class DistillParams:
     outlier_every: int = 10_000
     outlier_fraction: float = 0.2
     match_weight_growth: float = 1.0
+    constraint_growth: float = 1.0
     checkpoint_every: int = 1_000
     jacobian: str = "analytic"
     neural_smoothness: str = "h"
@@ -445,6 +450,14 @@ def _cosine_lr(params: DistillParams, it: int) -> float:
     """Cosine decay from ``lr`` to 0 over ``iterations``, after an optional linear warm-up."""
     warm = min(1.0, (it + 1) / params.warmup) if params.warmup > 0 else 1.0
     return warm * params.lr * 0.5 * (1.0 + math.cos(math.pi * it / max(params.iterations, 1)))
+
+
+def _constraint_scale(params: DistillParams, it: int) -> float:
+    """Factor on the cone and seam weights at iteration ``it``: ``1 / constraint_growth`` at the first,
+    1 at the last, geometric in between."""
+    if params.constraint_growth == 1.0:
+        return 1.0
+    return params.constraint_growth ** (it / max(params.iterations - 1, 1) - 1.0)
 
 
 def _save_checkpoint(path, state: dict):
@@ -602,7 +615,9 @@ def distill(
         for name, value in terms.items():
             if not torch.isfinite(value):
                 raise DistillNaNError(it, name, float(value.detach()))
-        total = match_weight * terms["matches"] + sum(weights[k] * terms[k] for k in weights)
+        scale = _constraint_scale(params, it)
+        total = match_weight * terms["matches"] + sum(
+            weights[k] * (scale if k in ("cones", "seamless") else 1.0) * terms[k] for k in weights)
         opt.zero_grad(set_to_none=True)
         total.backward()
         opt.step()

@@ -123,8 +123,9 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
             iterations=params["iterations"], lr=params["lr"], warmup=0, n_matches=params["n_matches"],
             n_domain=dparams["n_domain"], n_neighbours=dparams["n_neighbours"],
             neighbour_sigma=dparams["neighbour_sigma"], n_boundary=dparams["n_boundary"],
-            weight_matches=dparams["weight_matches"], weight_fold=dparams["weight_fold"], weight_cones=dparams["weight_cones"],
-            weight_seamless=dparams["weight_seamless"], weight_smooth=params["weight_smooth"],
+            weight_matches=params["weight_matches"], weight_fold=dparams["weight_fold"], weight_cones=params["weight_cones"],
+            weight_seamless=params["weight_seamless"], constraint_growth=params["constraint_growth"],
+            weight_smooth=params["weight_smooth"],
             outlier_every=params["outlier_every"], outlier_fraction=params["outlier_fraction"],
             checkpoint_every=dparams["checkpoint_every"],
         )

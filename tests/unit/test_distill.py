@@ -291,6 +291,25 @@ def test_learning_rate_schedule():
     assert _cosine_lr(w, 0) == pytest.approx(1e-4, rel=1e-2) and _cosine_lr(w, 60) == _cosine_lr(p, 60)
 
 
+def test_cone_and_seam_weights_grow_to_their_full_values(sphere):
+    from nssm.maps.distill import _constraint_scale
+
+    p = DistillParams(iterations=11, constraint_growth=100.0)
+    assert [_constraint_scale(p, i) for i in (0, 5, 10)] == pytest.approx([0.01, 0.1, 1.0])
+    assert _constraint_scale(dataclasses.replace(p, constraint_growth=1.0), 3) == 1.0
+    # the loop weighs the recorded terms so: the total of every iteration is rebuilt from them
+    _, _, _, side = sphere
+    f, b = random_matches(side, 200, seed=4)
+    g, c = random_matches(side, 200, seed=9)
+    params = dataclasses.replace(SMALL, iterations=6, constraint_growth=1000.0)
+    L = distill(side, side, Matches(f, b, g, c), params, seed=0, progress=False).losses
+    scale = np.array([_constraint_scale(params, i) for i in range(6)])
+    rebuilt = (params.weight_matches * L["matches"] + params.weight_fold * L["fold"] + params.weight_smooth * L["smooth"]
+               + scale * (params.weight_cones * L["cones"] + params.weight_seamless * L["seamless"]))
+    assert scale[0] == pytest.approx(1e-3) and L["seamless"].max() > 0
+    np.testing.assert_allclose(L["total"], rebuilt, rtol=1e-4)
+
+
 class _Rotation(torch.nn.Module):
     """``h = g``, a rotation of the orbifold's group: the surface map it induces is the identity."""
 

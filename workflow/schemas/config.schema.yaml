@@ -655,6 +655,39 @@ properties:
         minimum: 1
         default: 512
         description: Refined matches per iteration.
+      weight_matches:
+        type: number
+        exclusiveMinimum: 0
+        default: 3.0e+5
+        description: >
+          Weight of the match term of the second distillation (distill_map's is 1e4): its matches are ZoomOut's
+          refined vertex map, denser and more accurate than distill-map's. Its ratio to the cone and seam
+          weights is what matters (Adam does not see the overall scale): with those at 1e6 throughout, on
+          tr_reg_000 -> tr_reg_001 / tr_reg_000 -> tr_reg_006 (4000 iterations) 1e4 gave Acc 0.023 / 0.020,
+          1e5 0.020 / 0.019, 3e5 0.018 / 0.018, 1e6 0.016 / 0.019 (263 flips), but the seams opened
+          (seam term 9e-7 at 1e4, 9e-5 at 3e5); hence constraint_growth.
+      weight_cones:
+        type: number
+        minimum: 0
+        default: 3.0e+7
+        description: Final weight of the cone term of the second distillation (it grows to it, see constraint_growth).
+      weight_seamless:
+        type: number
+        minimum: 0
+        default: 3.0e+7
+        description: >
+          Final weight of the seam term of the second distillation: 100 x weight_matches, the ratio of
+          distill_map's 1e6 to 1e4.
+      constraint_growth:
+        type: number
+        minimum: 1
+        default: 30.0
+        description: >
+          The cone and seam weights grow geometrically from weight_cones / constraint_growth (and
+          weight_seamless / constraint_growth) at the first iteration to their full values at the last; 1 keeps
+          them constant. Loose seams early let h follow the matches much sooner; the full weights at the end
+          close the seams. Same two pairs, weight_matches 3e5: 30 gave Acc 0.017 / 0.020 with the seam term
+          back at 3e-6 / 2e-6 (constant 3e7 from the start: 0.022 / 0.020, as with 1e4 matches).
       weight_smooth:
         type: number
         minimum: 0

@@ -47,8 +47,11 @@ datasets:
       # TOSCA stands along +Z (a standing woman spans 0.25 x 0.26 x 1.0 in x, y, z)
       intake: {up_axis: "+Z"}
       # gorilla -> human: ZoomOut's vertex map is far less exact than on FAUST, and fitting it longer fits its
-      # errors (tuning pair 8_gorilla_03 -> 8_woman_02: 0.161 after 2000 iterations, 0.212 after 4000)
-      refine_map: {iterations: 2000}
+      # errors (tuning pair 8_gorilla_03 -> 8_woman_02: 0.161 after 2000 iterations, 0.212 after 4000), and
+      # so does fitting it harder: the default weights gave 0.205 there and 971 flips on row 1
+      # (bench/results/quality_tosca_noniso_refine_weights.md), so TOSCA keeps distill-map's constant weights
+      refine_map: {iterations: 2000, weight_matches: 1.0e+4, weight_cones: 1.0e+6, weight_seamless: 1.0e+6,
+                   constraint_growth: 1.0}
 
 intake:
   merge_tolerance: 1.0e-10

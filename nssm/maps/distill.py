@@ -455,8 +455,6 @@ def _cosine_lr(params: DistillParams, it: int) -> float:
 def _constraint_scale(params: DistillParams, it: int) -> float:
     """Factor on the cone and seam weights at iteration ``it``: ``1 / constraint_growth`` at the first,
     1 at the last, geometric in between."""
-    if params.constraint_growth == 1.0:
-        return 1.0
     return params.constraint_growth ** (it / max(params.iterations - 1, 1) - 1.0)
 
 
@@ -544,7 +542,8 @@ def distill(
         ck = load_checkpoint(checkpoint_path, DistillError)
         same = (
             ck["seed"] == seed
-            and ck["params"] == dataclasses.asdict(params)
+            # a setting added since the checkpoint was written counts at its default (the behaviour before it)
+            and {**dataclasses.asdict(DistillParams()), **ck["params"]} == dataclasses.asdict(params)
             and ck["model_config"] == dataclasses.asdict(model_config)
             and ck["n_matches"] == len(p2d)
             and ck.get("surface", "pl") == surface_kind

@@ -248,6 +248,15 @@ def test_checkpoint_resume_is_deterministic(sphere, tmp_path):
         assert np.array_equal(straight.losses[k], resumed.losses[k]), k
     with pytest.raises(DistillError, match="different run"):
         distill(side, side, m, params, seed=8, checkpoint_path=ck, progress=False)
+    # a checkpoint written before a setting existed is taken when the setting is at its default
+    old = torch.load(ck, weights_only=True)
+    del old["params"]["constraint_growth"]
+    torch.save(old, ck)
+    assert distill(side, side, m, params, seed=7, checkpoint_path=ck, progress=False).completed
+    torch.save(old, ck)
+    with pytest.raises(DistillError, match="different run"):
+        distill(side, side, m, dataclasses.replace(params, constraint_growth=2.0), seed=7, checkpoint_path=ck,
+                progress=False)
 
 
 def test_a_planted_checkpoint_is_refused_without_running(sphere, tmp_path):

@@ -9,7 +9,8 @@ The layout is the Euclidean sphere orbifold of the paper (cone angles pi/2, pi/2
       b'=(-1,-1) -- bottom -- c=(1,-1)
 
 The cut is the union of two shortest edge paths, centre -> cone0 (top/left) and centre ->
-cone1 (bottom/right). Each cut-path vertex has one copy on each side of its path; both copies
+cone1 (bottom/right); with a :class:`CutGuide` the edges near given points (where the other shape's
+cut paths are believed to map) are cheaper, so the paths run there. Each cut-path vertex has one copy on each side of its path; both copies
 are placed at the same arc-length parameter *of the path*, so the rotation maps one copy onto
 the other exactly (that is what makes the parameterisation seamless).
 
@@ -38,6 +39,44 @@ TWIN_TOLERANCE = 1e-9
 
 class CutError(NssmError):
     """The mesh cannot be cut through the given cones into a disk."""
+
+
+@dataclass(frozen=True)
+class CutGuide:
+    """Points near which each cut path should run: an edge whose midpoint has its ``neighbours``-th
+    nearest guide point at distance ``d`` costs ``length * (floor + (1 - floor) * min(1, d / radius)^2)``.
+
+    Why: the two shapes of a pair are cut independently, each along its own shortest paths, and where
+    those run on different sides of the body (FAUST tr_reg_007 -> tr_reg_008: arms up against arms
+    forward) the distilled map must drag whole regions across the seam and stalls there (Acc 0.29).
+    The images of A's cut paths, read off the fuzzy matches (:func:`matched_cut_guide`), pull B's
+    cut onto the same part of the body. The ``neighbours``-th distance, not the nearest, so that a
+    few stray matches do not open a cheap corridor.
+
+    Attributes:
+        points0, points1: ``(k,3) float64`` guide points of the path centre -> cone0 and centre -> cone1.
+        radius: distance (mesh units) within which edges get cheaper.
+        floor: cost factor of an edge right at the guide points (0 < floor <= 1).
+        neighbours: which nearest guide point sets the distance.
+    """
+
+    points0: np.ndarray
+    points1: np.ndarray
+    radius: float
+    floor: float = 0.05
+    neighbours: int = 5
+
+    def factors(self, path: int, midpoints: np.ndarray) -> np.ndarray:
+        """The cost factor of each edge (by its midpoint) for cut path ``path`` (0 or 1)."""
+        from scipy.spatial import cKDTree
+
+        points = np.asarray(self.points0 if path == 0 else self.points1, dtype=np.float64)
+        if len(points) == 0:
+            return np.ones(len(midpoints))
+        k = min(self.neighbours, len(points))
+        d, _ = cKDTree(points).query(midpoints, k=k)
+        d = d if d.ndim == 1 else d[:, -1]
+        return self.floor + (1.0 - self.floor) * np.minimum(1.0, d / self.radius) ** 2
 
 
 @dataclass(frozen=True)
@@ -126,13 +165,16 @@ def _check_closed_genus0(V, F, opp):
         )
 
 
-def _edge_graph(V, F, excluded=None) -> sp.csr_matrix:
-    """Symmetric sparse matrix of edge lengths; edges touching ``excluded`` vertices dropped."""
+def _edge_graph(V, F, excluded=None, guide: CutGuide | None = None, path: int = 0) -> sp.csr_matrix:
+    """Symmetric sparse matrix of edge lengths (times ``guide``'s factors for cut path ``path``); edges
+    touching ``excluded`` vertices dropped."""
     e = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
     e = e[e[:, 0] < e[:, 1]]  # each interior edge once (closed mesh: both directions occur)
     if excluded is not None:
         e = e[~(excluded[e[:, 0]] | excluded[e[:, 1]])]
     w = np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1)
+    if guide is not None:
+        w = w * guide.factors(path, 0.5 * (V[e[:, 0]] + V[e[:, 1]]))
     w = np.maximum(w, 1e-300)  # csgraph treats explicit zeros as missing edges
     n = len(V)
     g = sp.coo_matrix((w, (e[:, 0], e[:, 1])), shape=(n, n))
@@ -149,8 +191,9 @@ def _shortest_path(graph, source: int, target: int, what: str) -> np.ndarray:
     return np.array(path[::-1], dtype=np.int64)
 
 
-def cut_paths(V, F, cones, centre: int) -> tuple[np.ndarray, np.ndarray]:
-    """Two shortest edge paths from the centre cone: to cone0, then to cone1 avoiding the first.
+def cut_paths(V, F, cones, centre: int, guide: CutGuide | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Two shortest edge paths from the centre cone: to cone0, then to cone1 avoiding the first
+    (shortest under ``guide``'s edge costs where one is given).
 
     The first path also avoids cone1, so the second can always end there; the second path
     may touch the first only at the centre, which makes their union a tree (the cut of a
@@ -161,13 +204,36 @@ def cut_paths(V, F, cones, centre: int) -> tuple[np.ndarray, np.ndarray]:
     n = len(V)
     excl = np.zeros(n, dtype=bool)
     excl[k1] = True
-    path0 = _shortest_path(_edge_graph(V, F, excl), c, k0, f"centre {c} -> cone0 {k0} avoiding cone1 {k1}")
+    path0 = _shortest_path(_edge_graph(V, F, excl, guide, 0), c, k0, f"centre {c} -> cone0 {k0} avoiding cone1 {k1}")
     excl[:] = False
     excl[path0[1:]] = True
     path1 = _shortest_path(
-        _edge_graph(V, F, excl), c, k1, f"centre {c} -> cone1 {k1} avoiding the first cut path ({len(path0)} vertices)"
+        _edge_graph(V, F, excl, guide, 1), c, k1, f"centre {c} -> cone1 {k1} avoiding the first cut path ({len(path0)} vertices)"
     )
     return path0, path1
+
+
+def matched_cut_guide(VA, FA, cones_a, centre: int, src_points, tgt_points, VB, FB, *, select_radius: float,
+                      tube_radius: float, floor: float = 0.05, neighbours: int = 5) -> CutGuide:
+    """The :class:`CutGuide` for B's cut from A's and the matches ``src_points (N,3)`` on A ->
+    ``tgt_points (N,3)`` on B: A's cut paths (:func:`cut_paths` through A's cones, as cut-slim cuts A),
+    and for each path the target points of the matches whose source lies within ``select_radius`` of
+    it; B's edges get cheaper within ``tube_radius`` of those. Both radii are in units of sqrt(area) of
+    their own shape."""
+    from scipy.spatial import cKDTree
+
+    from nssm.geometry.triangles import face_areas
+
+    VA, VB = np.asarray(VA, np.float64), np.asarray(VB, np.float64)
+    src, tgt = np.asarray(src_points, np.float64), np.asarray(tgt_points, np.float64)
+    paths = cut_paths(VA, np.asarray(FA, np.int64), cones_a, centre)
+    r_a = select_radius * np.sqrt(face_areas(VA, FA).sum())
+    points = []
+    for path in paths:
+        d, _ = cKDTree(VA[path]).query(src) if len(src) else (np.zeros(0), None)
+        points.append(tgt[d <= r_a])
+    return CutGuide(points0=points[0], points1=points[1], radius=float(tube_radius * np.sqrt(face_areas(VB, FB).sum())),
+                    floor=float(floor), neighbours=int(neighbours))
 
 
 def cut_along(F: np.ndarray, n_vertices: int, cut_edges: np.ndarray, opp: np.ndarray):
@@ -283,7 +349,7 @@ def _twin_table(loop, i_a, i_b, i_c):
     return twins.astype(np.int64), pivot, np.full(len(twins), TWIN_ANGLE)
 
 
-def cut_to_square(V: np.ndarray, F: np.ndarray, cones, centre: int) -> SquareCut:
+def cut_to_square(V: np.ndarray, F: np.ndarray, cones, centre: int, guide: CutGuide | None = None) -> SquareCut:
     """Cut a closed genus-0 mesh through three cones and fix its boundary on the square.
 
     Args:
@@ -291,6 +357,7 @@ def cut_to_square(V: np.ndarray, F: np.ndarray, cones, centre: int) -> SquareCut
         cones: ``(3,) int64`` cone vertex ids; ``centre`` indexes the centre cone in it. The
             other two, in index order, are cone0 (corner a) and cone1 (corner c). Use the
             same cones order and centre on both shapes of a pair.
+        guide: where the cut paths should run (:class:`CutGuide`); None: plain shortest paths.
     Raises:
         CutError: not a closed genus-0 surface, coinciding cones, or no disjoint cut paths.
     """
@@ -307,7 +374,7 @@ def cut_to_square(V: np.ndarray, F: np.ndarray, cones, centre: int) -> SquareCut
     opp = opposite_halfedges(F, n)
     _check_closed_genus0(V, F, opp)
 
-    path0, path1 = cut_paths(V, F, cones, centre)
+    path0, path1 = cut_paths(V, F, cones, centre, guide)
     cut_edges = np.concatenate(
         [np.stack([path0[:-1], path0[1:]], 1), np.stack([path1[:-1], path1[1:]], 1)]
     )

@@ -11,12 +11,12 @@ from nssm.param.slim import parameterise
 
 
 def square_layout(V, F, cones, centre: int, *, slim_max_iterations: int, slim_rel_tol: float, slim_soft_p: float,
-                  tutte_reweight_iterations: int) -> tuple[dict, float, dict]:
-    """Cut ``(V, F)`` through ``cones`` (3 vertex ids; ``centre`` indexes the centre one) and lay it out
-    with SLIM. Returns the cut-slim arrays (``uv``, ``xyz`` scaled to area 4, ``faces``, ``vertex_origin``,
+                  tutte_reweight_iterations: int, guide=None) -> tuple[dict, float, dict]:
+    """Cut ``(V, F)`` through ``cones`` (3 vertex ids; ``centre`` indexes the centre one; the paths where
+    ``guide``, a :class:`nssm.param.cut.CutGuide`, puts them) and lay it out with SLIM. Returns the cut-slim arrays (``uv``, ``xyz`` scaled to area 4, ``faces``, ``vertex_origin``,
     ``boundary``, ``corners``, ``twins``, ``twin_pivot``, ``twin_angle``), the scale ``C`` and SLIM's report.
     Raises :class:`nssm.param.cut.CutError` or :class:`nssm.param.slim.ParameterisationError`."""
-    cut = cut_to_square(V, F, cones, centre)
+    cut = cut_to_square(V, F, cones, centre, guide)
     param = parameterise(cut, max_iters=slim_max_iterations, rel_tol=slim_rel_tol, soft_p=slim_soft_p,
                          tutte_reweight_iterations=tutte_reweight_iterations)
     arrays = {

@@ -132,7 +132,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         octaves = params["fourier_octaves"]
         new_cut_b, new_cones_b, relayout_reason = None, None, "off (refine_map.relayout_b false)"
         if params["relayout_b"]:
-            new_cut_b, new_cones_b, relayout_reason = relayout_b(VA, VB, FB, art_a, art_b, ref)
+            new_cut_b, new_cones_b, relayout_reason = relayout_b(VA, FA, VB, FB, art_a, art_b, ref, matches)
         relaid = new_cut_b is not None
         if relaid:  # a fresh h onto B's new layout, B's piecewise-linear surface (f_B fits the old one)
             cut_b, cones_b = new_cut_b, new_cones_b
@@ -170,27 +170,39 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     return attrs
 
 
-def relayout_b(VA, VB, FB, art_a, art_b, ref: dict):
+def relayout_b(VA, FA, VB, FB, art_a, art_b, ref: dict, matches: dict):
     """B cut and laid out again (cut-slim's settings) with its cones where the refined map puts A's:
-    ``(CutSide, cones (3,), reason)``, or ``(None, None, reason)`` where that cannot be done."""
+    ``(CutSide, cones (3,), reason)``, or ``(None, None, reason)`` where that cannot be done. Where
+    cut-slim guided B's cut by the fuzzy matches (``guide_b: matches``), the new cut follows the images
+    of A's cut paths under the refined correspondences ``matches`` instead."""
+    from nssm.geometry.triangles import barycentric_interpolate
     from nssm.maps.distill import cut_side
     from nssm.maps.refine import transferred_cones
-    from nssm.param.cut import CutError
+    from nssm.param.cut import CutError, matched_cut_guide
     from nssm.param.slim import ParameterisationError
-    from nssm.param.square import slim_kwargs, square_layout
+    from nssm.param.square import slim_kwargs
+    from nssm.stages.cut_slim import guide_settings, guided_square_layout
 
     cones_a = json.loads(art_a.attrs["cones"])
     cones = transferred_cones(cones_a, VA, ref["vertex_ab"], ref["vertex_ba"], bool(ref["accepted_ab"]))
     if len(set(cones.tolist())) < len(cones):
         return None, None, f"the refined map sends two of A's cones to one vertex of B ({cones.tolist()}): warm start"
+    centre, guide, how = int(art_b.attrs["centre"]), None, ""
+    if art_b.params.get("guide_b", "none") == "matches":
+        src = barycentric_interpolate(VA, FA, matches["src_face"], matches["src_bary"])
+        tgt = barycentric_interpolate(VB, FB, matches["tgt_face"], matches["tgt_bary"])
+        guide = matched_cut_guide(VA, FA, cones_a, centre, src, tgt, VB, FB, **guide_settings(art_b.params))
+        how = ", cut along the refined images of A's cut paths"
     try:
-        arrays, _, report = square_layout(VB, FB, cones, int(art_b.attrs["centre"]), **slim_kwargs(art_b.params))
+        arrays, _, report, chosen = guided_square_layout(VB, FB, cones, centre, guide, slim_kwargs(art_b.params))
     except (CutError, ParameterisationError) as e:
         return None, None, f"B could not be laid out with the moved cones {cones.tolist()} ({e}): warm start"
+    if guide is not None and chosen != "matches":
+        how = ", along shortest paths (the guided cut failed)"
     side = cut_side(arrays)
-    log.info("refine-map: B laid out again with cones %s (were %s), %d flipped", cones.tolist(),
-             art_b.attrs["cones"], report["n_flipped"])
-    return side, cones, f"B laid out again with cones {cones.tolist()} ({report['n_flipped']} flipped)"
+    log.info("refine-map: B laid out again with cones %s (were %s)%s, %d flipped", cones.tolist(),
+             art_b.attrs["cones"], how, report["n_flipped"])
+    return side, cones, f"B laid out again with cones {cones.tolist()}{how} ({report['n_flipped']} flipped)"
 
 
 def refine_params(params: dict):

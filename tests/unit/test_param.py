@@ -14,7 +14,9 @@ from nssm.param.cut import (
     CORNER_B2,
     CORNER_C,
     CutError,
+    CutGuide,
     cut_to_square,
+    matched_cut_guide,
     twin_residual,
 )
 from nssm.data.meshio import read_mesh
@@ -256,3 +258,92 @@ def test_long_protrusion_crushed_below_precision_is_recovered_by_reweighting():
     V, F, cones = tube(12, 5.0)
     cut = cut_to_square(V, F, cones, 0)
     check_param(cut, parameterise(cut))
+
+
+def _vertex_nearest(V, p):
+    return int(np.argmin(np.linalg.norm(V - np.asarray(p, float), axis=1)))
+
+
+def test_guided_cut_takes_the_long_way_round_through_its_guide():
+    s = trimesh.creation.icosphere(subdivisions=3)
+    V, F = np.asarray(s.vertices, dtype=np.float64), np.asarray(s.faces, dtype=np.int64)
+    centre, cone0, cone1 = (_vertex_nearest(V, p) for p in ((1, 0, 0), (0, 1, 0), (0, -1, 0)))
+    cones = np.array([cone0, centre, cone1])
+    plain = cut_to_square(V, F, cones, 1)
+    # the shortest path centre -> cone0 follows the equator's quarter (z = 0) up to the mesh's zig-zag
+    assert np.abs(V[plain.path0, 2]).max() < 0.35
+    # guide points on the great circle over the north pole: twice as long, but 20x cheaper near the guide
+    t = np.linspace(0, np.pi, 200)
+    over_pole = np.concatenate([np.stack([np.cos(t[:100]), 0 * t[:100], np.sin(t[:100])], 1),
+                                np.stack([0 * t[100:], -np.cos(t[100:]), np.sin(t[100:])], 1)])
+    guide = CutGuide(points0=over_pole, points1=np.zeros((0, 3)), radius=0.15)
+    guided = cut_to_square(V, F, cones, 1, guide)
+    check_cut(V, F, guided)
+    assert V[guided.path0, 2].max() > 0.95  # through the pole
+    assert np.linalg.norm(np.diff(V[guided.path0], axis=0), axis=1).sum() > 0.9 * np.pi
+    # path1 has no guide points: it stays the plain shortest path
+    np.testing.assert_array_equal(guided.path1, plain.path1)
+
+
+def test_matched_cut_guide_carries_a_cut_onto_a_deformed_copy():
+    # B is A with a bulge along A's first cut path (a meridian), so B's own shortest path takes another
+    # meridian; the matches are exact (the same surface points on both). The guide must lead B's cut
+    # back along A's. A few stray matches (fewer than `neighbours`) must not pull it anywhere.
+    s = trimesh.creation.icosphere(subdivisions=3)
+    VA, F = np.asarray(s.vertices, dtype=np.float64), np.asarray(s.faces, dtype=np.int64)
+    cones = np.array([_vertex_nearest(VA, (0, 0, -1)), _vertex_nearest(VA, (0, 0, 1)), _vertex_nearest(VA, (1, 0, 0))])
+    a = cut_to_square(VA, F, cones, 1)
+    azimuth = np.arctan2(VA[:, 1], VA[:, 0])
+    phi0 = np.angle(np.exp(1j * azimuth[a.path0[1:-1]]).mean())
+    bulge = 1 + 0.4 * np.exp(-np.angle(np.exp(1j * (azimuth - phi0))) ** 2 / 0.1) * (1 - VA[:, 2] ** 2)
+    VB = VA * bulge[:, None]
+    plain = cut_to_square(VB, F, cones, 1)
+    assert len(np.intersect1d(plain.path0, a.path0)) <= 2  # only the cones: another meridian
+    rng = np.random.default_rng(0)
+    face = rng.integers(0, len(F), 20000)
+    bary = rng.dirichlet(np.ones(3), 20000)
+    src = np.einsum("nk,nkd->nd", bary, VA[F[face]])
+    tgt = np.einsum("nk,nkd->nd", bary, VB[F[face]])
+    stray = np.flatnonzero(np.abs(np.angle(np.exp(1j * (azimuth - phi0)))) > 2.5)[:3]
+    src = np.concatenate([src, VA[a.path0[len(a.path0) // 2]][None].repeat(3, 0)])
+    tgt = np.concatenate([tgt, VB[stray]])
+    guide = matched_cut_guide(VA, F, cones, 1, src, tgt, VB, F, select_radius=0.02, tube_radius=0.05)
+    assert 0 < len(guide.points0) < len(src) // 10 and 0 < len(guide.points1) < len(src) // 10
+    b = cut_to_square(VB, F, cones, 1, guide)
+    check_cut(VB, F, b)
+    np.testing.assert_array_equal(b.path0, a.path0)
+
+
+def test_a_guided_cut_that_cannot_be_laid_out_falls_back_to_shortest_paths(monkeypatch):
+    import nssm.param.square as square_module
+    from nssm.stages.cut_slim import guided_square_layout
+
+    s = trimesh.creation.icosphere(subdivisions=2)
+    V, F = np.asarray(s.vertices, dtype=np.float64), np.asarray(s.faces, dtype=np.int64)
+    cones = np.array([_vertex_nearest(V, (0, 1, 0)), _vertex_nearest(V, (1, 0, 0)), _vertex_nearest(V, (0, -1, 0))])
+    slim = {"slim_max_iterations": 20, "slim_rel_tol": 3e-3, "slim_soft_p": 1e8, "tutte_reweight_iterations": 2}
+    plain, _, _, how = guided_square_layout(V, F, cones, 1, None, slim)
+    assert how == "shortest"
+    real = square_module.square_layout
+
+    def refuse_guided(*args, guide=None, **kwargs):
+        if guide is not None:
+            raise ParameterisationError("a limb crushed below precision")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(square_module, "square_layout", refuse_guided)
+    guide = CutGuide(points0=V[:5], points1=V[:5], radius=0.1)
+    arrays, _, _, how = guided_square_layout(V, F, cones, 1, guide, slim)
+    assert how.startswith("shortest (guided cut failed: a limb crushed")
+    np.testing.assert_array_equal(arrays["uv"], plain["uv"])
+
+
+def test_cut_slim_b_with_the_matches_guide_names_its_missing_inputs(tmp_path):
+    from nssm.cli import Context
+    from nssm.config import section_defaults
+    from nssm.stages import cut_slim
+
+    params = {**section_defaults("cut_slim"), "guide_b": "matches"}
+    with pytest.raises(CutError, match="--intake-a and --matches"):
+        cut_slim.run({"intake": tmp_path / "b.h5", "cones": tmp_path / "c.h5"}, tmp_path / "out.h5", params,
+                     Context(options={"side": "B"}))

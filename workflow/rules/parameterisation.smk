@@ -23,14 +23,28 @@ rule cone_selection:
         )
 
 
+def cut_guide_inputs(wildcards):
+    """B's cut follows the images of A's under the fuzzy matches (cut_slim.guide_b: matches): side B then
+    reads A's intake and the matches too."""
+    if wildcards.side != "B" or stage_params(config, "cut_slim", wildcards.dataset)["guide_b"] != "matches":
+        return {}
+    return {"intake_a": shape_file("intake", "src")(wildcards), "matches": f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/lift-matches.h5"}
+
+
+def cut_guide_args(wildcards, input):
+    return " ".join(f"--{key.replace('_', '-')} {input[key]}" for key in ("intake_a", "matches") if key in input.keys())
+
+
 rule cut_slim:
     input:
+        unpack(cut_guide_inputs),
         intake=side_shape_file("intake"),
         cones=rules.cone_selection.output.artifact,
     output:
         artifact=PAIR_DIR + "/cut-slim-{side}.h5",
     params:
         **stage("cut-slim"),
+        guide_args=cut_guide_args,
     log:
         LOGS + "/pairs/{src}/{tgt}/cut-slim-{side}.log",
     benchmark:
@@ -40,5 +54,5 @@ rule cut_slim:
         **resources_of("cut_slim"),
     shell:
         stage_shell(
-            "--intake {input.intake} --cones {input.cones} --side {wildcards.side}"
+            "--intake {input.intake} --cones {input.cones} --side {wildcards.side} {params.guide_args}"
         )

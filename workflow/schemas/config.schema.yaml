@@ -352,6 +352,43 @@ properties:
         description: >
           SLIM's soft weight holding the boundary on the square (libigl has no hard constraint; the boundary is
           snapped back afterwards, and 1e8 keeps the drift near 1e-7 so the snap flips nothing).
+      guide_b:
+        type: string
+        enum: [matches, none]
+        default: none
+        description: >
+          How B's cut paths are chosen. `none` (the default, the paper's): shortest paths between B's cones,
+          independently of A. `matches`: shortest paths under edge costs that are cheaper near the images of A's
+          cut paths under the fuzzy matches, so both cuts run over the same part of the body (where the guided
+          cut cannot be laid out, the shortest-path one is used and the artifact says so). Independent cuts on
+          different sides of the body can stall the distillation: FAUST tr_reg_007 -> tr_reg_008 (arms up
+          against arms forward) distils to 0.290 with its own cut, 0.240 even from ground-truth matches, 0.086
+          with the guided one. But on FAUST rows 0-11 the guided cut could not be laid out on 4 pairs (Tutte
+          crushes a limb the cut no longer reaches) and made the tune half worse
+          (bench/results/cut_guide_faust_r.md), so it is not the default.
+      guide_select_radius:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.02
+        description: Matches whose source lies within this distance of one of A's cut paths (units of sqrt(area) of A) guide B's path.
+      guide_tube_radius:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.05
+        description: B's edges get cheaper within this distance of the guide points (units of sqrt(area) of B).
+      guide_floor:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.05
+        description: Cost factor of an edge of B right at the guide points (1 = no guidance); it grows quadratically to 1 at guide_tube_radius.
+      guide_neighbours:
+        type: integer
+        minimum: 1
+        default: 5
+        description: >
+          The distance of an edge to the guide is that of its guide_neighbours-th nearest guide point, so that a
+          few stray matches do not open a cheap corridor across the body.
 
   overfit:
     type: object

@@ -46,12 +46,12 @@ class CutGuide:
     """Points near which each cut path should run: an edge whose midpoint has its ``neighbours``-th
     nearest guide point at distance ``d`` costs ``length * (floor + (1 - floor) * min(1, d / radius)^2)``.
 
-    Why: the two shapes of a pair are cut independently, each along its own shortest paths, and where
-    those run on different sides of the body (FAUST tr_reg_007 -> tr_reg_008: arms up against arms
-    forward) the distilled map must drag whole regions across the seam and stalls there (Acc 0.29).
-    The images of A's cut paths, read off the fuzzy matches (:func:`matched_cut_guide`), pull B's
-    cut onto the same part of the body. The ``neighbours``-th distance, not the nearest, so that a
-    few stray matches do not open a cheap corridor.
+    Why: the two shapes of a pair are cut independently, each along its own shortest paths, and on
+    some pairs the distillation stalls on that pair of layouts (FAUST tr_reg_007 -> tr_reg_008:
+    Acc 0.29, match loss 3x the other pairs'). The images of A's cut paths,
+    read off the fuzzy matches (:func:`matched_cut_guide`), pull B's cut onto the part of B that A's
+    cut crosses (there: 0.086; bench/results/cut_guide_faust_r.md). The ``neighbours``-th distance,
+    not the nearest, so that a few stray matches do not open a cheap corridor.
 
     Attributes:
         points0, points1: ``(k,3) float64`` guide points of the path centre -> cone0 and centre -> cone1.
@@ -205,12 +205,33 @@ def cut_paths(V, F, cones, centre: int, guide: CutGuide | None = None) -> tuple[
     excl = np.zeros(n, dtype=bool)
     excl[k1] = True
     path0 = _shortest_path(_edge_graph(V, F, excl, guide, 0), c, k0, f"centre {c} -> cone0 {k0} avoiding cone1 {k1}")
+    if guide is not None:
+        path0 = without_chords(path0, _edge_graph(V, F))
     excl[:] = False
     excl[path0[1:]] = True
     path1 = _shortest_path(
         _edge_graph(V, F, excl, guide, 1), c, k1, f"centre {c} -> cone1 {k1} avoiding the first cut path ({len(path0)} vertices)"
     )
+    if guide is not None:
+        path1 = without_chords(path1, _edge_graph(V, F))
     return path0, path1
+
+
+def without_chords(path: np.ndarray, graph: sp.csr_matrix) -> np.ndarray:
+    """``path`` with every loop closed by a mesh edge cut out: from each vertex, straight on to the
+    furthest later path vertex it shares an edge with.
+
+    A path that runs beside itself (a guided path wanders in its cheap tube; a shortest path never
+    does, by the triangle inequality) leaves triangles with all three corners on the cut, which land
+    on one side of the square with zero area and break the Tutte start (4 of 12 guided FAUST cuts)."""
+    where = {int(v): i for i, v in enumerate(path)}
+    out, i = [int(path[0])], 0
+    while i < len(path) - 1:
+        later = [where[int(u)] for u in graph.indices[graph.indptr[path[i]]:graph.indptr[path[i] + 1]]
+                 if where.get(int(u), -1) > i]
+        i = max(later)
+        out.append(int(path[i]))
+    return np.array(out, dtype=np.int64)
 
 
 def matched_cut_guide(VA, FA, cones_a, centre: int, src_points, tgt_points, VB, FB, *, select_radius: float,

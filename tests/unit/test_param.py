@@ -347,3 +347,23 @@ def test_cut_slim_b_with_the_matches_guide_names_its_missing_inputs(tmp_path):
     with pytest.raises(CutError, match="--intake-a and --matches"):
         cut_slim.run({"intake": tmp_path / "b.h5", "cones": tmp_path / "c.h5"}, tmp_path / "out.h5", params,
                      Context(options={"side": "B"}))
+
+
+def test_without_chords_cuts_out_the_loops_a_path_closes_with_one_edge():
+    from nssm.param.cut import _edge_graph, without_chords
+
+    s = trimesh.creation.icosphere(subdivisions=2)
+    V, F = np.asarray(s.vertices, dtype=np.float64), np.asarray(s.faces, dtype=np.int64)
+    graph = _edge_graph(V, F)
+    u, v, w = F[0]
+    # round two sides of a triangle: the third side is a chord
+    np.testing.assert_array_equal(without_chords(np.array([u, v, w]), graph), [u, w])
+    # a shortest path has no chords and stays as it is
+    path = cut_to_square(V, F, np.array([_vertex_nearest(V, p) for p in ((0, 1, 0), (1, 0, 0), (0, -1, 0))]), 1).path0
+    np.testing.assert_array_equal(without_chords(path, graph), path)
+    # a detour that comes back beside where it left is cut short, and what is left is an edge path
+    detour = np.concatenate([path[:2], [x for x in graph.indices[graph.indptr[path[1]]:graph.indptr[path[1] + 1]]
+                                        if x not in path][:1], path[1:]])
+    tight = without_chords(detour, graph)
+    assert len(tight) < len(detour)
+    assert all(graph[int(a), int(b)] > 0 for a, b in zip(tight[:-1], tight[1:]))

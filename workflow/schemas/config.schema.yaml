@@ -360,11 +360,10 @@ properties:
           How B's cut paths are chosen. `none` (the default, the paper's): shortest paths between B's cones,
           independently of A. `matches`: shortest paths under edge costs that are cheaper near the images of A's
           cut paths under the fuzzy matches, so both cuts run over the same part of the body (where the guided
-          cut cannot be laid out, the shortest-path one is used and the artifact says so). Independent cuts on
-          different sides of the body can stall the distillation: FAUST tr_reg_007 -> tr_reg_008 (arms up
-          against arms forward) distils to 0.290 with its own cut, 0.240 even from ground-truth matches, 0.086
-          with the guided one. But on FAUST rows 0-11 the guided cut could not be laid out on 4 pairs (Tutte
-          crushes a limb the cut no longer reaches) and made the tune half worse
+          cut cannot be laid out, the shortest-path one is used and the artifact says so). On some pairs B's own
+          cut stalls the distillation: FAUST tr_reg_007 -> tr_reg_008 distils to
+          0.290 with it and to 0.086 with the guided one. But on FAUST rows 0-11 four guided cuts could not be
+          laid out (Tutte crushed triangles below precision) and the tune half got worse
           (bench/results/cut_guide_faust_r.md), so it is not the default.
       guide_select_radius:
         type: number

@@ -361,10 +361,12 @@ properties:
           independently of A. `matches`: shortest paths under edge costs that are cheaper near the images of A's
           cut paths under the fuzzy matches, so both cuts run over the same part of the body (where the guided
           cut cannot be laid out, the shortest-path one is used and the artifact says so). On some pairs B's own
-          cut stalls the distillation: FAUST tr_reg_007 -> tr_reg_008 distils to
-          0.290 with it and to 0.086 with the guided one. But on FAUST rows 0-11 four guided cuts could not be
-          laid out (Tutte crushed triangles below precision) and the tune half got worse
-          (bench/results/cut_guide_faust_r.md), so it is not the default.
+          cut stalls the distillation: FAUST tr_reg_007 -> tr_reg_008 distils to 0.290 with it and to 0.086
+          with the guided one. distill-map's map over FAUST rows 0-11: tune half 0.077 -> 0.074 (3 pairs better,
+          3 worse), report half 0.119 -> 0.085 (bench/results/cut_guide_faust_r.md); TOSCA's 4 pairs: tune
+          0.260 -> 0.195, report 0.367 -> 0.375 (bench/results/cut_guide_tosca_noniso.md). Not the default yet:
+          the benchmark tables of the final map are at `none`, and the final map with `matches` is measured on
+          3 FAUST pairs only (bench/results/quality_faust_r_cut_guide.md).
       guide_select_radius:
         type: number
         exclusiveMinimum: 0

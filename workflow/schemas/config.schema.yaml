@@ -366,7 +366,8 @@ properties:
           3 worse), report half 0.119 -> 0.085 (bench/results/cut_guide_faust_r.md); TOSCA's 4 pairs: tune
           0.260 -> 0.195, report 0.367 -> 0.375 (bench/results/cut_guide_tosca_noniso.md). Not the default yet:
           the benchmark tables of the final map are at `none`, and the final map with `matches` is measured on
-          3 FAUST pairs only (bench/results/quality_faust_r_cut_guide.md).
+          3 FAUST pairs only (bench/results/quality_faust_r_cut_guide.md: tr_reg_007 -> tr_reg_008 0.141 ->
+          0.025, the two others 0.017 -> 0.015 and 0.021 -> 0.021).
       guide_select_radius:
         type: number
         exclusiveMinimum: 0

@@ -205,15 +205,16 @@ def cut_paths(V, F, cones, centre: int, guide: CutGuide | None = None) -> tuple[
     excl = np.zeros(n, dtype=bool)
     excl[k1] = True
     path0 = _shortest_path(_edge_graph(V, F, excl, guide, 0), c, k0, f"centre {c} -> cone0 {k0} avoiding cone1 {k1}")
+    mesh_graph = _edge_graph(V, F) if guide is not None else None
     if guide is not None:
-        path0 = without_chords(path0, _edge_graph(V, F))
+        path0 = without_chords(path0, mesh_graph)
     excl[:] = False
     excl[path0[1:]] = True
     path1 = _shortest_path(
         _edge_graph(V, F, excl, guide, 1), c, k1, f"centre {c} -> cone1 {k1} avoiding the first cut path ({len(path0)} vertices)"
     )
     if guide is not None:
-        path1 = without_chords(path1, _edge_graph(V, F))
+        path1 = without_chords(path1, mesh_graph)
     return path0, path1
 
 
@@ -234,24 +235,25 @@ def without_chords(path: np.ndarray, graph: sp.csr_matrix) -> np.ndarray:
     return np.array(out, dtype=np.int64)
 
 
-def matched_cut_guide(VA, FA, cones_a, centre: int, src_points, tgt_points, VB, FB, *, select_radius: float,
+def matched_cut_guide(VA, FA, cones_a, centre: int, matches: dict, VB, FB, *, select_radius: float,
                       tube_radius: float, floor: float = 0.05, neighbours: int = 5) -> CutGuide:
-    """The :class:`CutGuide` for B's cut from A's and the matches ``src_points (N,3)`` on A ->
-    ``tgt_points (N,3)`` on B: A's cut paths (:func:`cut_paths` through A's cones, as cut-slim cuts A),
-    and for each path the target points of the matches whose source lies within ``select_radius`` of
+    """The :class:`CutGuide` for B's cut from A's and the matches A -> B (``src_face``/``src_bary`` on A,
+    ``tgt_face``/``tgt_bary`` on B): A's cut paths (:func:`cut_paths` through A's cones, as cut-slim cuts
+    A), and for each path the target points of the matches whose source lies within ``select_radius`` of
     it; B's edges get cheaper within ``tube_radius`` of those. Both radii are in units of sqrt(area) of
     their own shape."""
     from scipy.spatial import cKDTree
 
-    from nssm.geometry.triangles import face_areas
+    from nssm.geometry.triangles import barycentric_interpolate, face_areas
 
     VA, VB = np.asarray(VA, np.float64), np.asarray(VB, np.float64)
-    src, tgt = np.asarray(src_points, np.float64), np.asarray(tgt_points, np.float64)
-    paths = cut_paths(VA, np.asarray(FA, np.int64), cones_a, centre)
+    FA, FB = np.asarray(FA, np.int64), np.asarray(FB, np.int64)
+    src = barycentric_interpolate(VA, FA, matches["src_face"], matches["src_bary"])
+    tgt = barycentric_interpolate(VB, FB, matches["tgt_face"], matches["tgt_bary"])
     r_a = select_radius * np.sqrt(face_areas(VA, FA).sum())
     points = []
-    for path in paths:
-        d, _ = cKDTree(VA[path]).query(src) if len(src) else (np.zeros(0), None)
+    for path in cut_paths(VA, FA, cones_a, centre):
+        d = cKDTree(VA[path]).query(src)[0] if len(src) else np.zeros(0)
         points.append(tgt[d <= r_a])
     return CutGuide(points0=points[0], points1=points[1], radius=float(tube_radius * np.sqrt(face_areas(VB, FB).sum())),
                     floor=float(floor), neighbours=int(neighbours))

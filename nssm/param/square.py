@@ -6,8 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from nssm.param.cut import cut_to_square
-from nssm.param.slim import parameterise
+import logging
+
+from nssm.param.cut import CutError, cut_to_square
+from nssm.param.slim import ParameterisationError, parameterise
+
+log = logging.getLogger(__name__)
 
 
 def square_layout(V, F, cones, centre: int, *, slim_max_iterations: int, slim_rel_tol: float, slim_soft_p: float,
@@ -36,3 +40,23 @@ def square_layout(V, F, cones, centre: int, *, slim_max_iterations: int, slim_re
 def slim_kwargs(params: dict) -> dict:
     """:func:`square_layout`'s keyword arguments from cut-slim's parameters (the stage's, or an artifact's)."""
     return {k: params[k] for k in ("slim_max_iterations", "slim_rel_tol", "slim_soft_p", "tutte_reweight_iterations")}
+
+
+def guided_square_layout(V, F, cones, centre: int, guide, slim: dict):
+    """:func:`square_layout` with the cut along ``guide`` (None: shortest paths); where the guided cut cannot
+    be laid out, the shortest-path cut instead (before :func:`nssm.param.cut.without_chords`, 4 of the 12
+    guided FAUST cuts of rows 0-11 could not be). Returns its arrays, scale and report, and how the cut was
+    chosen: ``shortest``, ``matches``, or ``shortest (guided cut failed: ...)``. ``slim``: :func:`slim_kwargs`."""
+    if guide is not None:
+        try:
+            return (*square_layout(V, F, cones, centre, guide=guide, **slim), "matches")
+        except (CutError, ParameterisationError) as e:
+            log.warning("the guided cut could not be laid out (%s): cutting along shortest paths instead", e)
+            return (*square_layout(V, F, cones, centre, **slim), f"shortest (guided cut failed: {e})")
+    return (*square_layout(V, F, cones, centre, **slim), "shortest")
+
+
+def guide_kwargs(params: dict) -> dict:
+    """:func:`nssm.param.cut.matched_cut_guide`'s keyword arguments from cut-slim's parameters."""
+    return {"select_radius": params["guide_select_radius"], "tube_radius": params["guide_tube_radius"],
+            "floor": params["guide_floor"], "neighbours": params["guide_neighbours"]}

@@ -62,8 +62,8 @@ LAYOUTS = (
 
 def run(inputs: dict, out: Path, params: dict, ctx: Context):
     from nssm.artifact import read_artifact, write_artifact
-    from nssm.param.cut import CutError
-    from nssm.param.square import slim_kwargs
+    from nssm.param.cut import CutError, matched_cut_guide
+    from nssm.param.square import guide_kwargs, guided_square_layout, slim_kwargs
 
     intake_path, cones_path, side = inputs["intake"], inputs["cones"], ctx.options["side"]
 
@@ -80,8 +80,10 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
     guide, guide_attrs = None, {}
     if guided:
         recorded.update(intake_a=inputs["intake_a"], matches=inputs["matches"])
-        guide = guide_from_matches(read_artifact(inputs["intake_a"], "intake", fields=["vertices", "faces"]), mesh,
-                                   cones["vertices_a"], centre, read_artifact(inputs["matches"], "lift-matches"), params)
+        mesh_a = read_artifact(inputs["intake_a"], "intake", fields=["vertices", "faces"])
+        guide = matched_cut_guide(mesh_a["vertices"], mesh_a["faces"], cones["vertices_a"], centre,
+                                  read_artifact(inputs["matches"], "lift-matches"), mesh["vertices"], mesh["faces"],
+                                  **guide_kwargs(params))
         guide_attrs = {"guide_points": json.dumps([len(guide.points0), len(guide.points1)])}
         log.info("side B: cut along the matched images of A's cut paths (%d and %d guide points)",
                  len(guide.points0), len(guide.points1))
@@ -98,41 +100,4 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
              side, len(arrays["uv"]), report["n_flipped"], report["slim_iterations"], report["fallback"],
              report["symmetric_dirichlet"])
     return report
-
-
-def guided_square_layout(V, F, cones, centre: int, guide, slim: dict):
-    """:func:`nssm.param.square.square_layout` with the cut along ``guide`` (None: shortest paths); where
-    the guided cut cannot be laid out (SLIM and Tutte crush a part of it: 3 of the 12 FAUST rows 0-11), the
-    shortest-path cut instead. Returns its arrays, scale and report, and how the cut was chosen
-    (``shortest``, ``matches``, or ``shortest (guided cut failed: ...)``)."""
-    from nssm.param.cut import CutError
-    from nssm.param.slim import ParameterisationError
-    from nssm.param.square import square_layout
-
-    if guide is not None:
-        try:
-            return (*square_layout(V, F, cones, centre, guide=guide, **slim), "matches")
-        except (CutError, ParameterisationError) as e:
-            log.warning("the guided cut could not be laid out (%s): cutting along shortest paths instead", e)
-            arrays, scale, report = square_layout(V, F, cones, centre, **slim)
-            return arrays, scale, report, f"shortest (guided cut failed: {e})"
-    return (*square_layout(V, F, cones, centre, **slim), "shortest")
-
-
-def guide_from_matches(mesh_a, mesh_b, cones_a, centre: int, matches, params: dict):
-    """The :class:`nssm.param.cut.CutGuide` of B's cut: the matched images of A's cut paths
-    (:func:`nssm.param.cut.matched_cut_guide`) with cut-slim's guide settings."""
-    from nssm.geometry.triangles import barycentric_interpolate
-    from nssm.param.cut import matched_cut_guide
-
-    VA, FA, VB, FB = mesh_a["vertices"], mesh_a["faces"], mesh_b["vertices"], mesh_b["faces"]
-    src = barycentric_interpolate(VA, FA, matches["src_face"], matches["src_bary"])
-    tgt = barycentric_interpolate(VB, FB, matches["tgt_face"], matches["tgt_bary"])
-    return matched_cut_guide(VA, FA, cones_a, centre, src, tgt, VB, FB, **guide_settings(params))
-
-
-def guide_settings(params: dict) -> dict:
-    """:func:`nssm.param.cut.matched_cut_guide`'s keyword arguments from cut-slim's parameters."""
-    return {"select_radius": params["guide_select_radius"], "tube_radius": params["guide_tube_radius"],
-            "floor": params["guide_floor"], "neighbours": params["guide_neighbours"]}
 

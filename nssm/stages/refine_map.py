@@ -175,13 +175,11 @@ def relayout_b(VA, FA, VB, FB, art_a, art_b, ref: dict, matches: dict):
     ``(CutSide, cones (3,), reason)``, or ``(None, None, reason)`` where that cannot be done. Where
     cut-slim guided B's cut by the fuzzy matches (``guide_b: matches``), the new cut follows the images
     of A's cut paths under the refined correspondences ``matches`` instead."""
-    from nssm.geometry.triangles import barycentric_interpolate
     from nssm.maps.distill import cut_side
     from nssm.maps.refine import transferred_cones
     from nssm.param.cut import CutError, matched_cut_guide
     from nssm.param.slim import ParameterisationError
-    from nssm.param.square import slim_kwargs
-    from nssm.stages.cut_slim import guide_settings, guided_square_layout
+    from nssm.param.square import guide_kwargs, guided_square_layout, slim_kwargs
 
     cones_a = json.loads(art_a.attrs["cones"])
     cones = transferred_cones(cones_a, VA, ref["vertex_ab"], ref["vertex_ba"], bool(ref["accepted_ab"]))
@@ -189,9 +187,7 @@ def relayout_b(VA, FA, VB, FB, art_a, art_b, ref: dict, matches: dict):
         return None, None, f"the refined map sends two of A's cones to one vertex of B ({cones.tolist()}): warm start"
     centre, guide, how = int(art_b.attrs["centre"]), None, ""
     if art_b.params.get("guide_b", "none") == "matches":
-        src = barycentric_interpolate(VA, FA, matches["src_face"], matches["src_bary"])
-        tgt = barycentric_interpolate(VB, FB, matches["tgt_face"], matches["tgt_bary"])
-        guide = matched_cut_guide(VA, FA, cones_a, centre, src, tgt, VB, FB, **guide_settings(art_b.params))
+        guide = matched_cut_guide(VA, FA, cones_a, centre, matches, VB, FB, **guide_kwargs(art_b.params))
         how = ", cut along the refined images of A's cut paths"
     try:
         arrays, _, report, chosen = guided_square_layout(VB, FB, cones, centre, guide, slim_kwargs(art_b.params))

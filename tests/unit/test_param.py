@@ -302,13 +302,17 @@ def test_matched_cut_guide_carries_a_cut_onto_a_deformed_copy():
     rng = np.random.default_rng(0)
     face = rng.integers(0, len(F), 20000)
     bary = rng.dirichlet(np.ones(3), 20000)
-    src = np.einsum("nk,nkd->nd", bary, VA[F[face]])
-    tgt = np.einsum("nk,nkd->nd", bary, VB[F[face]])
     stray = np.flatnonzero(np.abs(np.angle(np.exp(1j * (azimuth - phi0)))) > 2.5)[:3]
-    src = np.concatenate([src, VA[a.path0[len(a.path0) // 2]][None].repeat(3, 0)])
-    tgt = np.concatenate([tgt, VB[stray]])
-    guide = matched_cut_guide(VA, F, cones, 1, src, tgt, VB, F, select_radius=0.02, tube_radius=0.05)
-    assert 0 < len(guide.points0) < len(src) // 10 and 0 < len(guide.points1) < len(src) // 10
+
+    def at_vertices(vertices):  # a face of each vertex, with the one-hot barycentric of that corner
+        face_of = np.argmax((F[None] == np.asarray(vertices)[:, None, None]).any(2), axis=1)
+        return face_of, (F[face_of] == np.asarray(vertices)[:, None]).astype(float)
+
+    stray_src, stray_tgt = at_vertices([a.path0[len(a.path0) // 2]] * 3), at_vertices(stray)
+    matches = {"src_face": np.concatenate([face, stray_src[0]]), "src_bary": np.concatenate([bary, stray_src[1]]),
+               "tgt_face": np.concatenate([face, stray_tgt[0]]), "tgt_bary": np.concatenate([bary, stray_tgt[1]])}
+    guide = matched_cut_guide(VA, F, cones, 1, matches, VB, F, select_radius=0.02, tube_radius=0.05)
+    assert 0 < len(guide.points0) < len(face) // 10 and 0 < len(guide.points1) < len(face) // 10
     b = cut_to_square(VB, F, cones, 1, guide)
     check_cut(VB, F, b)
     np.testing.assert_array_equal(b.path0, a.path0)
@@ -316,7 +320,7 @@ def test_matched_cut_guide_carries_a_cut_onto_a_deformed_copy():
 
 def test_a_guided_cut_that_cannot_be_laid_out_falls_back_to_shortest_paths(monkeypatch):
     import nssm.param.square as square_module
-    from nssm.stages.cut_slim import guided_square_layout
+    from nssm.param.square import guided_square_layout
 
     s = trimesh.creation.icosphere(subdivisions=2)
     V, F = np.asarray(s.vertices, dtype=np.float64), np.asarray(s.faces, dtype=np.int64)

@@ -171,6 +171,7 @@ refine_map:
   weight_smooth: 0.1
   fourier_octaves: 0
   relayout_b: true
+  untangle: true
   outlier_every: 0
   outlier_fraction: 0.0
   seed: 0

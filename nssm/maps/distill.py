@@ -660,7 +660,8 @@ def _apply(h, uv: np.ndarray) -> np.ndarray:
         return h(torch.as_tensor(uv, dtype=dtype)).double().numpy()
 
 
-def extract_maps(h, cut_a: CutSide, cut_b: CutSide, n_closed_a: int, n_closed_b: int) -> dict:
+def extract_maps(h, cut_a: CutSide, cut_b: CutSide, n_closed_a: int, n_closed_b: int, *,
+                 untangle_folds: bool = False) -> dict:
     """Vertex-to-surface maps A->B and B->A from the distilled ``h``.
 
     A->B: the first cut copy of each closed A vertex through ``h`` and :func:`seamless_warp`,
@@ -676,6 +677,11 @@ def extract_maps(h, cut_a: CutSide, cut_b: CutSide, n_closed_a: int, n_closed_b:
     triangles over all images), ``n_unlocated`` (B vertices inside none; nearest used),
     ``n_warped`` (A vertices that ``h`` sent outside the square), ``mapped_uv_a (n_cut_a,2)``.
 
+    With ``untangle_folds`` the mapped A vertices are first repaired where h folds
+    (:func:`nssm.maps.untangle.untangle`, the cut's boundary held, A's layout as the reference): then
+    ``n_flipped`` counts what is left, ``untangle`` holds the repair's :class:`UntangleReport` and
+    ``mapped_uv_a`` the repaired positions the maps were read from.
+
     When ``h`` does not fix the corners exactly, B's cone vertices (the orbifold's fixed
     points) fall in the small gap of the mapped fundamental domain: expect a few
     ``n_unlocated`` (the nearest triangle is used) and an ``n_overlap`` of ~1 there.
@@ -685,6 +691,11 @@ def extract_maps(h, cut_a: CutSide, cut_b: CutSide, n_closed_a: int, n_closed_b:
         raise DistillError("some closed vertices have no cut copy (wrong n_closed or vertex_origin)")
     surf_b = PLSurface(cut_b.uv, cut_b.faces, cut_b.xyz)
     z = _apply(h, cut_a.uv)  # (n_cut_a,2), unwarped
+    repair = None
+    if untangle_folds:
+        from nssm.maps.untangle import untangle
+
+        z, repair = untangle(z, cut_a.faces, cut_a.uv)
     za = z[first_a]
     n_warped = int((np.abs(za) > 1).any(axis=1).sum())
     ya = seamless_warp(torch.as_tensor(za)).numpy()
@@ -715,6 +726,7 @@ def extract_maps(h, cut_a: CutSide, cut_b: CutSide, n_closed_a: int, n_closed_b:
         "n_unlocated": int((~found).sum()),
         "n_warped": n_warped,
         "mapped_uv_a": z,
+        "untangle": repair,
     }
 
 
@@ -745,12 +757,17 @@ MAP_STATS = ("n_flipped", "n_overlap", "n_unlocated", "n_warped")
 DENSE_MAP_KEYS = ("map_ab_face", "map_ab_bary", "map_ba_face", "map_ba_bary")
 
 
-def result_arrays(result: DistillResult, cut_a: CutSide, cut_b: CutSide, n_a: int, n_b: int) -> tuple[dict, dict]:
+def result_arrays(result: DistillResult, cut_a: CutSide, cut_b: CutSide, n_a: int, n_b: int, *,
+                  untangle_folds: bool = False) -> tuple[dict, dict]:
     """What an artifact stores of a trained h: the dense maps both ways (:func:`extract_maps`), the loss
-    curves, h of A's cut vertices and h's weights; and the maps' statistics (:data:`MAP_STATS`)."""
-    maps = extract_maps(result.model, cut_a, cut_b, n_a, n_b)
+    curves, h of A's cut vertices and h's weights; and the maps' statistics (:data:`MAP_STATS`, plus the
+    ``untangle_*`` attributes of the repair with ``untangle_folds``)."""
+    maps = extract_maps(result.model, cut_a, cut_b, n_a, n_b, untangle_folds=untangle_folds)
     arrays = {k: maps[k] for k in DENSE_MAP_KEYS}
     arrays.update({f"loss_{t}": np.asarray(result.losses[t], dtype=np.float64) for t in LOSS_TERMS})
     arrays["mapped_uv_a"] = np.asarray(maps["mapped_uv_a"], dtype=np.float64)
     arrays["h_weights"] = torch.nn.utils.parameters_to_vector(result.model.parameters()).detach().numpy().astype(np.float32)
-    return arrays, {k: int(maps[k]) for k in MAP_STATS}
+    stats = {k: int(maps[k]) for k in MAP_STATS}
+    if maps["untangle"] is not None:
+        stats.update(maps["untangle"].as_attrs())
+    return arrays, stats

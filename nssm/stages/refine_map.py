@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from nssm.layout import DENSE_MAP_FIELDS, MAP_STAT_ATTRS, Field, Layout, loss_fields
+from nssm.layout import DENSE_MAP_FIELDS, MAP_STAT_ATTRS, UNTANGLE_ATTRS, Field, Layout, loss_fields
 from nssm.config import typed_params
 from nssm.cli import Context, StageSpec
 
@@ -64,6 +64,7 @@ LAYOUTS = (
             ("n_refined_matches", "matches it was distilled from"),
             ("zoomout_seconds", "seconds of the spectral part"),
             ("h_config_json", "MapNet configuration, to rebuild h from h_weights"),
+            *UNTANGLE_ATTRS,
         ),
     ),
 )
@@ -77,9 +78,11 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         DENSE_MAP_KEYS,
         MAP_STATS,
         DistillParams,
+        MapNet,
         MapNetConfig,
         SurfaceInputError,
         distill,
+        extract_maps,
         read_cut_side,
         result_arrays,
     )
@@ -147,10 +150,22 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         result = distill(cut_a, cut_b, matches, dp, seed=params["seed"], checkpoint_path=checkpoint,
                          model_config=config, surfaces=surfaces, initial_weights=start)
         refined_arrays, stats = result_arrays(result, cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
-                                              int(art_b["vertex_origin"].max()) + 1)
+                                              int(art_b["vertex_origin"].max()) + 1, untangle_folds=params["untangle"])
         arrays.update(refined_arrays)
         attrs.update(stats, iterations=int(result.iterations), train_seconds=float(result.seconds),
                      n_refined_matches=int(len(matches["src_face"])))
+    elif params["untangle"]:  # distill-map's h, its maps read off again with the folds repaired
+        cut_a, art_a = read_cut_side(cut_a_path)
+        cut_b, art_b = read_cut_side(cut_b_path)
+        cones_b = np.asarray(json.loads(art_b.attrs["cones"]), np.int64)
+        h = MapNet(MapNetConfig(**json.loads(d.attrs["h_config_json"])))
+        torch.nn.utils.vector_to_parameters(torch.as_tensor(d["h_weights"], dtype=torch.float32), h.parameters())
+        maps = extract_maps(h, cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
+                            int(art_b["vertex_origin"].max()) + 1, untangle_folds=True)
+        arrays.update({k: maps[k] for k in DENSE_MAP_KEYS + ("mapped_uv_a",)}, h_weights=d["h_weights"])
+        stats = {k: int(maps[k]) for k in MAP_STATS} | maps["untangle"].as_attrs()
+        attrs.update(stats, iterations=0, train_seconds=0.0, n_refined_matches=0)
+        checkpoint = None
     else:
         cones_b = np.asarray(json.loads(read_artifact(cut_b_path, "cut-slim", fields=[]).attrs["cones"]), np.int64)
         for k in DENSE_MAP_KEYS + ("mapped_uv_a", "h_weights"):

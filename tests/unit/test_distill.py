@@ -345,3 +345,34 @@ def test_extract_maps_across_the_seams(sphere, region):
     for face, bary in ((maps["map_ab_face"], maps["map_ab_bary"]), (maps["map_ba_face"], maps["map_ba_bary"])):
         pos = np.einsum("kj,kjd->kd", bary, side.xyz[side.faces[face]])
         assert np.abs(pos - side.xyz[: len(V)]).max() < 1e-6
+
+
+class _Fold(torch.nn.Module):
+    """The identity with a narrow bump pushing along x: where its slope passes -1, the map folds over."""
+
+    def __init__(self, centre, amplitude=0.5, width=0.2):
+        super().__init__()
+        self.dummy = torch.nn.Parameter(torch.zeros((), dtype=torch.float64))
+        self.centre, self.amplitude, self.width = torch.tensor(centre, dtype=torch.float64), amplitude, width
+
+    def forward(self, x):
+        bump = torch.exp(-((x - self.centre) ** 2).sum(1) / self.width ** 2)
+        return x + self.amplitude * bump[:, None] * torch.tensor([1.0, 0.0], dtype=torch.float64)
+
+
+def test_extract_maps_untangles_a_fold_and_keeps_the_rest(sphere):
+    V, _, _, side = sphere
+    interior = side.uv[: len(V)][np.abs(side.uv[: len(V)]).max(axis=1) < 0.6]
+    centre = interior[np.argmin(np.linalg.norm(interior - [0.2, -0.1], axis=1))] + [0.05, 0.02]
+    h = _Fold(centre)
+    raw = extract_maps(h, side, side, len(V), len(V))
+    assert raw["n_flipped"] > 0 and raw["untangle"] is None
+    fixed = extract_maps(h, side, side, len(V), len(V), untangle_folds=True)
+    assert fixed["n_flipped"] == 0 and fixed["untangle"].flipped_before == raw["n_flipped"]
+    assert fixed["n_overlap"] <= raw["n_overlap"]
+    moved = np.any(fixed["mapped_uv_a"] != raw["mapped_uv_a"], axis=1)
+    assert 0 < moved.sum() == fixed["untangle"].moved
+    # what was not moved is mapped exactly as before
+    first = np.arange(len(V))
+    keep = ~moved[first]
+    assert np.array_equal(fixed["map_ab_face"][keep], raw["map_ab_face"][keep])

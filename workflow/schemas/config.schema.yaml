@@ -755,6 +755,15 @@ properties:
           layout, better on 6 pairs of 8, worse by 0.002 and 0.005 on 2 (bench/results/quality_faust_r.md and
           quality_faust_r_no_relayout.md). false: warm-start h on cut-slim's layout of B. Where the moved cones
           cannot be cut (two coincide), the warm start is used and the artifact says why.
+      untangle:
+        type: boolean
+        default: true
+        description: >
+          Repair the folds of the final h before its maps are stored (nssm/maps/untangle.py): the free vertices
+          around each group of flipped triangles, grown a ring at a time, are moved to untangle them
+          (Garanzha et al. 2021's foldover-free energy, A's layout as the reference shape) with the rest of
+          the map and the whole cut boundary held, so seams stay as h made them. h itself is kept; the
+          artifact records its own flips (untangle_flipped_before) beside what is left (n_flipped).
       outlier_every:
         type: integer
         minimum: 0

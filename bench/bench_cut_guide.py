@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchlib import command_line, publish
+from benchlib import command_line, commit, dev_rows, publish
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -83,30 +83,21 @@ def main():
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
 
-    import yaml
-
-    from bench_quality import parse_rows
     from nssm.artifact import read_artifact
-    from nssm.config import stage_params, to_flags, validate_config
-    from nssm.data.datasets import read_pairs
+    from nssm.config import stage_params, to_flags
 
-    cfg = validate_config(yaml.safe_load((REPO / "config.yaml").read_text()))
-    entry = cfg["datasets"][args.dataset]
-    root = Path(entry["root"]) if Path(entry["root"]).is_absolute() else REPO / entry["root"]
-    pairs_path = Path(entry["pairs"]) if Path(entry["pairs"]).is_absolute() else REPO / entry["pairs"]
-    all_pairs = read_pairs(pairs_path, 0)
-    chosen = [(i, *all_pairs[i]) for i in parse_rows(args.rows)]
+    cfg, entry, chosen = dev_rows(args.dataset, args.rows)
+    root = entry["root"]
     params = {s: stage_params(cfg, s, args.dataset) for s in ("cut_slim", "overfit", "distill_map")}
     params["cut_slim"]["guide_b"] = "matches"
     flags = {s: shlex.split(to_flags(p)) for s, p in params.items()}
     neural = params["distill_map"]["surface"] == "neural"
 
     with ThreadPoolExecutor(args.jobs) as pool:
-        runs = list(pool.map(lambda c: guided_pair(args.results, args.work, args.dataset, c[1], c[2], flags, neural),
+        runs = list(pool.map(lambda c: guided_pair(args.results, args.work, args.dataset, c[2], c[3], flags, neural),
                              chosen))
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout.strip()
     lines = [f"# B's cut along the matched images of A's (cut_slim.guide_b: matches): {args.dataset}, rows {args.rows}",
-             "", f"`{command_line()}` at commit {commit}; load: {args.load}.", "",
+             "", f"`{command_line()}` at commit {commit()}; load: {args.load}.", "",
              "distill-map's map (before refine-map), direct Acc (sym), its final match loss (mean of the last 100 "
              "iterations, surface units) and flipped triangles, with B cut along its own shortest paths (the batch's "
              "artifacts) and along the guide. `guided cut` says what cut-slim did: `matches`, or the shortest-path "
@@ -114,8 +105,7 @@ def main():
              "| row | half | pair | shortest: Acc (sym) | loss | flips | guided: Acc (sym) | loss | flips | guided cut |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     plain_acc, guided_acc = {"tune": [], "report": []}, {"tune": [], "report": []}
-    for (i, s, t), run in zip(chosen, runs):
-        half = "tune" if i % 2 == 0 else "report"
+    for (i, half, s, t), run in zip(chosen, runs):
         p = score(args.results, args.dataset, root, s, t, args.results / args.dataset / "pairs" / s / t / "distill-map.h5")
         plain_acc[half].append(p["acc"])
         row = f"| {i} | {half} | {s} -> {t} | {p['acc']:.3f} ({p['acc_sym']:.3f}) | {p['loss']:.3f} | {p['flips']} |"

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchlib import command_line, publish
+from benchlib import command_line, commit, dev_rows, publish
 from nssm.catalog import METHODS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -36,14 +36,6 @@ SEAMLESS = {m.name: m.map_stage for m in METHODS if m.ours and m.vertex_fields i
 SECONDS_COLUMN = {m.name: {"refine-map": "seconds_refine", "distill-map": "seconds_distill"}[m.map_stage]
                   for m in METHODS if m.ours}
 OUR_STAGES = ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "overfit-fB", "distill-map")
-
-
-def parse_rows(text: str) -> list[int]:
-    rows = []
-    for part in text.split(","):
-        a, _, b = part.partition("-")
-        rows += list(range(int(a), int(b) + 1)) if b else [int(a)]
-    return sorted(set(rows))
 
 
 def _seconds(tsv: Path) -> float:
@@ -128,31 +120,20 @@ def main():
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
 
-    import yaml
-
-    from nssm.config import validate_config
-    from nssm.data.datasets import read_pairs
-
-    cfg = validate_config(yaml.safe_load((REPO / "config.yaml").read_text()))
-    entry = cfg["datasets"][args.dataset]
-    pairs_path = Path(entry["pairs"])
-    pairs_path = pairs_path if pairs_path.is_absolute() else REPO / pairs_path
-    all_pairs = read_pairs(pairs_path, 0)
-    rows = parse_rows(args.rows)
-    chosen = [(i, *all_pairs[i]) for i in rows]
+    cfg, entry, chosen = dev_rows(args.dataset, args.rows)
+    pairs_path = entry["pairs"]
     if not args.no_run:
         targets = [str(args.results / args.dataset / "pairs" / s / t / f"evaluate-{m}.h5")
-                   for _, s, t in chosen for m in args.methods]
+                   for _, _, s, t in chosen for m in args.methods]
         subprocess.run([sys.executable, "-m", "snakemake", "--cores", "2", "--keep-going", "--config",
                         f"run={args.dataset}", f"results={args.results}", "--", *targets], cwd=REPO, check=False)
     table = []
-    for i, s, t in chosen:
+    for i, half, s, t in chosen:
         r = pair_row(args.results, args.dataset, s, t, args.methods)
-        r.update(row=i, half="tune" if i % 2 == 0 else "report")
+        r.update(row=i, half=half)
         table.append(r)
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout.strip()
     lines = [f"# Map quality: {args.dataset}, rows {args.rows} of {pairs_path.name}", "",
-             f"`{command_line()}` at commit {commit}; load: {args.load}.", "",
+             f"`{command_line()}` at commit {commit()}; load: {args.load}.", "",
              "Acc is direct (a left/right swap counts as an error); a swap is a pair with Acc > 2 x Acc_sym. "
              "Inv is the 3D test of evaluate; flips are mapped triangles of A with negative area in the square "
              "(ours only), Inv 2D their fraction of A's triangles (the paper's Inv). s/pair: our pair stages (align to distill-map, plus refine-map for nssm), shape stages "

@@ -22,3 +22,40 @@ def publish(lines: list[str], out: Path | None) -> str:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(text)
     return text
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def parse_rows(text: str) -> list[int]:
+    """0-based rows of a pair list: ``"0-7"``, ``"0,1,46,47"`` or both mixed; sorted, each once."""
+    rows = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        rows += list(range(int(a), int(b) + 1)) if b else [int(a)]
+    return sorted(set(rows))
+
+
+def dev_rows(dataset: str, rows: str):
+    """The validated config, the dataset's entry with its root and pair list resolved against the
+    repository, and the chosen rows as ``(row, half, src, tgt)``: half ``tune`` for even rows (where
+    parameters are chosen), ``report`` for odd ones (held out)."""
+    import yaml
+
+    from nssm.config import validate_config
+    from nssm.data.datasets import read_pairs
+
+    cfg = validate_config(yaml.safe_load((REPO / "config.yaml").read_text()))
+    entry = dict(cfg["datasets"][dataset])
+    for key in ("root", "pairs"):
+        entry[key] = Path(entry[key]) if Path(entry[key]).is_absolute() else REPO / entry[key]
+    all_pairs = read_pairs(entry["pairs"], 0)
+    chosen = [(i, "tune" if i % 2 == 0 else "report", *all_pairs[i]) for i in parse_rows(rows)]
+    return cfg, entry, chosen
+
+
+def commit() -> str:
+    """The short commit the table is made at."""
+    import subprocess
+
+    return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout.strip()

@@ -23,7 +23,7 @@ dry-run: setup
 	$(PY) -m snakemake -n
 
 test: setup
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q --durations=15 tests
 
 clean-results:
 	rm -rf results .snakemake

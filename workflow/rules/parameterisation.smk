@@ -28,7 +28,8 @@ def cut_guide_inputs(wildcards):
     reads A's intake and the matches too."""
     if wildcards.side != "B" or stage_params(config, "cut_slim", wildcards.dataset)["guide_b"] != "matches":
         return {}
-    return {"intake_a": shape_file("intake", "src")(wildcards), "matches": f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/lift-matches.h5"}
+    matches = rules.lift_matches.output.artifact.format(dataset=wildcards.dataset, src=wildcards.src, tgt=wildcards.tgt)
+    return {"intake_a": shape_file("intake", "src")(wildcards), "matches": matches}
 
 
 def cut_guide_args(wildcards, input):

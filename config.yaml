@@ -106,7 +106,7 @@ cut_slim:
   slim_max_iterations: 150
   slim_rel_tol: 3.0e-3
   slim_soft_p: 1.0e+8
-  guide_b: none           # matches: B's cut follows the matched images of A's cut paths (not the default: see the schema)
+  guide_b: matches        # B's cut follows the matched images of A's cut paths; none: its own shortest paths (the paper's)
   guide_select_radius: 0.02
   guide_tube_radius: 0.05
   guide_floor: 0.05

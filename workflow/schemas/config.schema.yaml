@@ -355,19 +355,18 @@ properties:
       guide_b:
         type: string
         enum: [matches, none]
-        default: none
+        default: matches
         description: >
-          How B's cut paths are chosen. `none` (the default, the paper's): shortest paths between B's cones,
-          independently of A. `matches`: shortest paths under edge costs that are cheaper near the images of A's
-          cut paths under the fuzzy matches, so both cuts run over the same part of the body (where the guided
-          cut cannot be laid out, the shortest-path one is used and the artifact says so). On some pairs B's own
-          cut stalls the distillation: FAUST tr_reg_007 -> tr_reg_008 distils to 0.290 with it and to 0.086
-          with the guided one. distill-map's map over FAUST rows 0-11: tune half 0.077 -> 0.074 (3 pairs better,
-          3 worse), report half 0.119 -> 0.085 (bench/results/cut_guide_faust_r.md); TOSCA's 4 pairs: tune
-          0.260 -> 0.195, report 0.367 -> 0.375 (bench/results/cut_guide_tosca_noniso.md). Not the default yet:
-          the benchmark tables of the final map are at `none`, and the final map with `matches` is measured on
-          3 FAUST pairs only (bench/results/quality_faust_r_cut_guide.md: tr_reg_007 -> tr_reg_008 0.141 ->
-          0.025, the two others 0.017 -> 0.015 and 0.021 -> 0.021).
+          How B's cut paths are chosen. `matches` (the default): shortest paths under edge costs that are
+          cheaper near the images of A's cut paths under the fuzzy matches, so both cuts run over the same part
+          of the body (where the guided cut cannot be laid out, the shortest-path one is used and the artifact
+          says so); refine-map's relayout of B then follows the refined correspondences' images of A's cut.
+          `none` (the paper's): shortest paths between B's cones, independently of A. On some pairs B's own cut
+          stalls the distillation: FAUST tr_reg_007 -> tr_reg_008 distils to 0.290 with it and to 0.086 with
+          the guided one (bench/results/cut_guide_faust_r.md). The final map, with refine_map.untangle too
+          (bench/results/quality_*.md against quality_*_shortest_cut.md): FAUST rows 0-11 0.031 -> 0.022
+          (tune half 0.020 -> 0.021, held-out half 0.042 -> 0.022), TOSCA's 4 pairs 0.292 -> 0.254 (tune
+          0.223 -> 0.174, held out 0.362 -> 0.334), SHREC'19 16 -> 1 0.027 -> 0.027.
       guide_select_radius:
         type: number
         exclusiveMinimum: 0

@@ -1,7 +1,7 @@
 """Does cutting B along the matched images of A's cut paths (cut_slim.guide_b: matches) help distill-map?
 
-For pairs of a finished batch (their cut-slim, overfit-fB and distill-map artifacts were made with
-``guide_b: none``), reruns cut-slim for B with ``guide_b: matches``, then overfit-fB (where distill-map uses
+For pairs of a finished batch run with B's own shortest-path cut (``--config 'cut_slim={guide_b: none}'``;
+the default is ``matches`` now, and a batch whose cut-slim-B artifacts were guided is refused), reruns cut-slim for B with ``guide_b: matches``, then overfit-fB (where distill-map uses
 the neural surface) and distill-map on it, into a scratch folder, and scores both distill-map maps against
 the ground truth. Each pair runs its three stages in one thread; ``--jobs`` pairs at a time.
 
@@ -93,6 +93,11 @@ def main():
     flags = {s: shlex.split(to_flags(p)) for s, p in params.items()}
     neural = params["distill_map"]["surface"] == "neural"
 
+    for _, _, s, t in chosen:
+        cut_b = args.results / args.dataset / "pairs" / s / t / "cut-slim-B.h5"
+        if read_artifact(cut_b, "cut-slim", fields=[]).attrs.get("guide", "shortest") == "matches":
+            raise SystemExit(f"{cut_b}: already cut along the guide; run the batch with "
+                             "--config 'cut_slim={guide_b: none}' to compare against B's own shortest paths")
     with ThreadPoolExecutor(args.jobs) as pool:
         runs = list(pool.map(lambda c: guided_pair(args.results, args.work, args.dataset, c[2], c[3], flags, neural),
                              chosen))

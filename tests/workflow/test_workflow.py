@@ -321,12 +321,14 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
         distilled = read_artifact(pair / "evaluate-nssm_distill.h5", "evaluate")
         # refine-map's ZoomOut vertex map is scored too, from the vertex fields (not the dense map)
         assert read_artifact(pair / "evaluate-nssm_zoomout.h5", "evaluate").attrs["method"] == "nssm_zoomout"
-        # The distilled and the final map must beat h = identity (the map straight through the two layouts,
-        # Acc 0.046) by a clear margin (distill-map's 2000 iterations: 0.030). 200 iterations only got level
-        # with it (0.0462).
+        # The distilled and the final map must beat h = identity, the map straight through the two layouts.
+        # With B's cut along the matched images of A's (cut_slim.guide_b: matches) the layouts already agree
+        # better, so identity scores 0.034 (0.046 with B's own shortest-path cut); distill-map's 2000
+        # iterations give 0.029 and the final map 0.018 (at bf9af7d). An untrained h scores exactly the
+        # identity's value and fails both.
         untrained = identity_h_accuracy(toy, pair)
-        assert distilled.attrs["acc"] < 0.8 * untrained, (distilled.attrs["acc"], untrained)
-        assert evaluation.attrs["acc"] < 0.8 * untrained and evaluation.attrs["inv"] < 0.005, (evaluation.attrs, untrained)
+        assert distilled.attrs["acc"] < 0.95 * untrained, (distilled.attrs["acc"], untrained)
+        assert evaluation.attrs["acc"] < 0.65 * untrained and evaluation.attrs["inv"] < 0.005, (evaluation.attrs, untrained)
         refined = read_artifact(pair / "refine-map.h5", "refine-map")
         assert refined.attrs["refined"] and refined.attrs["n_flipped"] == 0
         # the demo also makes the pair's figures and a page, and ends on the summary naming them

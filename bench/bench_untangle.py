@@ -13,7 +13,6 @@ evaluator (Acc direct and symmetric, Bij, Inv 3D) beside the flips and overlaps 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -25,10 +24,8 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def both_maps(results: Path, dataset: str, src: str, tgt: str):
-    import torch
-
     from nssm.artifact import read_artifact
-    from nssm.maps.distill import MapNet, MapNetConfig, extract_maps, read_cut_side
+    from nssm.maps.distill import extract_maps, read_cut_side, stored_map_net
     from nssm.maps.refine import vertex_matches
     from nssm.stages.refine_map import relayout_b
 
@@ -48,8 +45,7 @@ def both_maps(results: Path, dataset: str, src: str, tgt: str):
         cut_b, cones, _ = relayout_b(a["vertices"], a["faces"], b["vertices"], b["faces"], art_a, art_b, ref, matches)
         if cones is None or not np.array_equal(cones, r["cones_b"]):
             raise SystemExit(f"{pair}: B's relayout does not reproduce the stored cones {r['cones_b'].tolist()}")
-    h = MapNet(MapNetConfig(**json.loads(r.attrs["h_config_json"])))
-    torch.nn.utils.vector_to_parameters(torch.as_tensor(r["h_weights"], dtype=torch.float32), h.parameters())
+    h = stored_map_net(r)
     n_a, n_b = int(art_a["vertex_origin"].max()) + 1, int(art_b["vertex_origin"].max()) + 1
     raw = extract_maps(h, cut_a, cut_b, n_a, n_b)
     t0 = time.perf_counter()

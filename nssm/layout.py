@@ -78,7 +78,6 @@ MAP_STAT_ATTRS = (
 # the repair of h's folds in the map a stage stores (nssm.maps.untangle; refine_map.untangle), when it ran
 UNTANGLE_ATTRS = (
     ("untangle_flipped_before", "(optional) h's own flipped triangles, before the repair; n_flipped is what is left"),
-    ("untangle_flipped_after", "(optional) flipped triangles after it (= n_flipped)"),
     ("untangle_moved", "(optional) vertices of A the repair placed again"),
     ("untangle_rings", "(optional) the widest repaired hole, in rings of neighbours around its fold"),
     ("untangle_max_displacement", "(optional) the largest move, in the square's units (side 2)"),

@@ -92,6 +92,14 @@ def non_manifold_vertices(n_vertices: int, F: np.ndarray) -> np.ndarray:
     return np.flatnonzero(fans_per_vertex > 1)
 
 
+def boundary_vertices(F: np.ndarray, n_vertices: int) -> np.ndarray:
+    """``(n,) bool``: the vertices on an edge that only one face uses (a cut mesh's boundary)."""
+    edges, counts = undirected_edges(F)
+    on = np.zeros(n_vertices, bool)
+    on[edges[counts == 1].ravel()] = True
+    return on
+
+
 def boundary_loops(F: np.ndarray) -> list[np.ndarray]:
     """Boundary loops (vertex id arrays) of an edge-manifold mesh, largest first."""
     edges, counts = undirected_edges(F)

@@ -28,6 +28,7 @@ Losses (weights as in the paper): 1e4 L1 matches, 1e6 fold, 1e6 cones, 1e6 seaml
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import math
 import os
@@ -757,6 +758,27 @@ MAP_STATS = ("n_flipped", "n_overlap", "n_unlocated", "n_warped")
 DENSE_MAP_KEYS = ("map_ab_face", "map_ab_bary", "map_ba_face", "map_ba_bary")
 
 
+def map_stats(maps: dict) -> dict:
+    """The attributes an artifact records of :func:`extract_maps`'s result: :data:`MAP_STATS`, plus the
+    ``untangle_*`` report of the repair where it ran."""
+    stats = {k: int(maps[k]) for k in MAP_STATS}
+    if maps["untangle"] is not None:
+        stats.update(maps["untangle"].as_attrs())
+    return stats
+
+
+def map_net_config(artifact) -> MapNetConfig:
+    """The :class:`MapNetConfig` a distill-map or refine-map artifact recorded (attr ``h_config_json``)."""
+    return MapNetConfig(**json.loads(artifact.attrs["h_config_json"]))
+
+
+def stored_map_net(artifact) -> MapNet:
+    """The h a distill-map or refine-map artifact stored: its network rebuilt with ``h_weights``."""
+    h = MapNet(map_net_config(artifact))
+    torch.nn.utils.vector_to_parameters(torch.as_tensor(artifact["h_weights"], dtype=torch.float32), h.parameters())
+    return h
+
+
 def result_arrays(result: DistillResult, cut_a: CutSide, cut_b: CutSide, n_a: int, n_b: int, *,
                   untangle_folds: bool = False) -> tuple[dict, dict]:
     """What an artifact stores of a trained h: the dense maps both ways (:func:`extract_maps`), the loss
@@ -767,7 +789,4 @@ def result_arrays(result: DistillResult, cut_a: CutSide, cut_b: CutSide, n_a: in
     arrays.update({f"loss_{t}": np.asarray(result.losses[t], dtype=np.float64) for t in LOSS_TERMS})
     arrays["mapped_uv_a"] = np.asarray(maps["mapped_uv_a"], dtype=np.float64)
     arrays["h_weights"] = torch.nn.utils.parameters_to_vector(result.model.parameters()).detach().numpy().astype(np.float32)
-    stats = {k: int(maps[k]) for k in MAP_STATS}
-    if maps["untangle"] is not None:
-        stats.update(maps["untangle"].as_attrs())
-    return arrays, stats
+    return arrays, map_stats(maps)

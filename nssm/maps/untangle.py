@@ -17,13 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from nssm.geometry.topology import boundary_vertices
 from nssm.geometry.triangles import signed_areas
 
 
 @dataclass(frozen=True)
 class UntangleReport:
-    flipped_before: int
-    flipped_after: int
+    flipped_before: int  # what is left is the caller's n_flipped
     moved: int  # vertices placed again
     rings: int  # the widest hole's rings around the folds
     max_displacement: float  # in the square's units (side 2)
@@ -32,24 +32,15 @@ class UntangleReport:
         return {prefix + k: v for k, v in self.__dict__.items()}
 
 
-def boundary_vertices(F: np.ndarray, n: int) -> np.ndarray:
-    """Vertices on an edge that only one triangle uses (a cut mesh's boundary), ``(n,) bool``."""
-    e = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
-    uniq, count = np.unique(e, axis=0, return_counts=True)
-    on = np.zeros(n, bool)
-    on[uniq[count == 1].ravel()] = True
-    return on
-
-
-def _components(faces: np.ndarray, n: int) -> list[np.ndarray]:
-    """The flipped triangles ``faces (k,)`` grouped by shared vertices."""
+def _folds(vertex_faces: sp.csr_matrix, flipped: np.ndarray) -> list[np.ndarray]:
+    """The flipped triangles ``flipped (k,)`` grouped by shared vertices, as indices into ``flipped``;
+    ``vertex_faces (n, m)`` is the mesh's vertex-face incidence."""
     from scipy.sparse.csgraph import connected_components
 
-    if len(faces) == 0:
+    if len(flipped) == 0:
         return []
-    inc = sp.csr_matrix((np.ones(3 * len(faces)), (np.repeat(np.arange(len(faces)), 3), faces.ravel())),
-                        shape=(len(faces), n))
-    count, label = connected_components((inc @ inc.T) > 0, directed=False)
+    inc = vertex_faces[:, flipped]
+    count, label = connected_components((inc.T @ inc) > 0, directed=False)
     return [np.flatnonzero(label == c) for c in range(count)]
 
 
@@ -152,7 +143,7 @@ def untangle(z: np.ndarray, F: np.ndarray, reference_uv: np.ndarray, *, max_ring
     adjacency = (vertex_faces @ vertex_faces.T).tocsr()
     flipped = np.flatnonzero(signed_areas(z, F) <= 0)
     out, widest = z.copy(), 0
-    for fold in _components(F[flipped], n):
+    for fold in _folds(vertex_faces, flipped):
         if (signed_areas(out, F[flipped[fold]]) > 0).all():
             continue  # a neighbouring fold's repair repaired this one too
         hole = np.zeros(n, bool)
@@ -168,8 +159,7 @@ def untangle(z: np.ndarray, F: np.ndarray, reference_uv: np.ndarray, *, max_ring
                 out[idx] = placed
                 widest = max(widest, rings)
                 break
-    after = int((signed_areas(out, F) <= 0).sum())
     moved = np.any(out != z, axis=1)
-    report = UntangleReport(flipped_before=len(flipped), flipped_after=after, moved=int(moved.sum()), rings=int(widest),
+    report = UntangleReport(flipped_before=len(flipped), moved=int(moved.sum()), rings=int(widest),
                             max_displacement=float(np.linalg.norm(out - z, axis=1).max()) if moved.any() else 0.0)
     return out, report

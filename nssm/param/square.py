@@ -4,9 +4,9 @@ A's, see :mod:`nssm.stages.refine_map`)."""
 
 from __future__ import annotations
 
-import numpy as np
-
 import logging
+
+import numpy as np
 
 from nssm.param.cut import CutError, cut_to_square
 from nssm.param.slim import ParameterisationError, parameterise

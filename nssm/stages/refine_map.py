@@ -78,13 +78,15 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         DENSE_MAP_KEYS,
         MAP_STATS,
         DistillParams,
-        MapNet,
         MapNetConfig,
         SurfaceInputError,
         distill,
         extract_maps,
+        map_net_config,
+        map_stats,
         read_cut_side,
         result_arrays,
+        stored_map_net,
     )
     from nssm.maps.refine import refine_dense_maps, vertex_matches
 
@@ -139,13 +141,13 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         relaid = new_cut_b is not None
         if relaid:  # a fresh h onto B's new layout, B's piecewise-linear surface (f_B fits the old one)
             cut_b, cones_b = new_cut_b, new_cones_b
-            config, start, surfaces = MapNetConfig(**json.loads(d.attrs["h_config_json"])), None, None
+            config, start, surfaces = map_net_config(d), None, None
             dp = dataclasses.replace(dp, warmup=dparams["warmup"])
         elif octaves:  # a fresh h with Fourier input features: no warm start (another architecture)
             config, start = MapNetConfig(fourier_octaves=octaves), None
             dp = dataclasses.replace(dp, warmup=dparams["warmup"])
         else:
-            config, start = MapNetConfig(**json.loads(d.attrs["h_config_json"])), d["h_weights"]
+            config, start = map_net_config(d), d["h_weights"]
         checkpoint = ctx.checkpoint_path(out)
         result = distill(cut_a, cut_b, matches, dp, seed=params["seed"], checkpoint_path=checkpoint,
                          model_config=config, surfaces=surfaces, initial_weights=start)
@@ -158,12 +160,10 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         cut_a, art_a = read_cut_side(cut_a_path)
         cut_b, art_b = read_cut_side(cut_b_path)
         cones_b = np.asarray(json.loads(art_b.attrs["cones"]), np.int64)
-        h = MapNet(MapNetConfig(**json.loads(d.attrs["h_config_json"])))
-        torch.nn.utils.vector_to_parameters(torch.as_tensor(d["h_weights"], dtype=torch.float32), h.parameters())
-        maps = extract_maps(h, cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
+        maps = extract_maps(stored_map_net(d), cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
                             int(art_b["vertex_origin"].max()) + 1, untangle_folds=True)
         arrays.update({k: maps[k] for k in DENSE_MAP_KEYS + ("mapped_uv_a",)}, h_weights=d["h_weights"])
-        stats = {k: int(maps[k]) for k in MAP_STATS} | maps["untangle"].as_attrs()
+        stats = map_stats(maps)
         attrs.update(stats, iterations=0, train_seconds=0.0, n_refined_matches=0)
         checkpoint = None
     else:

@@ -170,6 +170,7 @@ refine_map:
   constraint_growth: 30.0
   weight_smooth: 0.1
   fourier_octaves: 0
+  h_width: 128
   relayout_b: true
   untangle: true
   outlier_every: 0

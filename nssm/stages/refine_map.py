@@ -141,10 +141,11 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         relaid = new_cut_b is not None
         if relaid:  # a fresh h onto B's new layout, B's piecewise-linear surface (f_B fits the old one)
             cut_b, cones_b = new_cut_b, new_cones_b
-            config, start, surfaces = map_net_config(d), None, None
+            config = dataclasses.replace(map_net_config(d), width=params["h_width"])
+            start, surfaces = None, None
             dp = dataclasses.replace(dp, warmup=dparams["warmup"])
         elif octaves:  # a fresh h with Fourier input features: no warm start (another architecture)
-            config, start = MapNetConfig(fourier_octaves=octaves), None
+            config, start = MapNetConfig(fourier_octaves=octaves, width=params["h_width"]), None
             dp = dataclasses.replace(dp, warmup=dparams["warmup"])
         else:
             config, start = map_net_config(d), d["h_weights"]

@@ -742,6 +742,13 @@ properties:
           gave Acc 0.030 against 0.048 warm-started on tr_reg_001 -> tr_reg_004 but 0.050 against 0.027 on
           tr_reg_000 -> tr_reg_001, and 30-238 flipped triangles in the square against 1-22: the warm start
           stays the default.
+      h_width:
+        type: integer
+        minimum: 8
+        default: 128
+        description: >
+          Width of the fresh h distilled onto B's new layout (relayout_b, or fourier_octaves > 0; MapNet's
+          hidden layers, distill-map's h has 128). Ignored where h is warm-started from distill-map's weights.
       relayout_b:
         type: boolean
         default: true

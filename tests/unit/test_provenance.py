@@ -51,3 +51,16 @@ def test_shared_layout_code_and_imported_modules_rerun_every_importer(tmp_path, 
     matching.write_text(matching.read_text() + "\n# edited\n")
     final = _fingerprints(stages)
     assert final["align"] != after["align"] and final["intake"] == after["intake"]
+
+
+def test_an_import_added_to_a_module_is_followed(tmp_path, monkeypatch):
+    # the parsed imports are cached per file (mtime, size): an edit must still be seen
+    pkg, stages = _copy_package(tmp_path, monkeypatch)
+    matching = pkg / "matching" / "matches.py"
+    assert matching not in provenance.dependency_files(stages / "intake.py")
+    before = _fingerprints(stages)
+    intake = pkg / "data" / "intake.py"
+    intake.write_text(intake.read_text() + "\n\ndef _later():\n    from nssm.matching import matches  # noqa\n")
+    assert matching in provenance.dependency_files(stages / "intake.py")
+    after = _fingerprints(stages)
+    assert after["intake"] != before["intake"] and after["align"] == before["align"]

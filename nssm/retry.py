@@ -57,21 +57,28 @@ def permanent_failure(log_paths, since: float) -> str | None:
     return None
 
 
-def install(job_class, since: float, report=None) -> bool:
+def install(job_class, since: float, report=None, group_class=None) -> bool:
     """Make ``job_class.restart_times`` 0 for a job whose log shows a permanent failure.
 
     ``job_class`` is ``snakemake.jobs.Job``, whose ``restart_times`` property the scheduler reads
-    once a job has failed, to decide whether to resubmit it (a group job takes the largest of its
-    jobs'). ``report(message)`` is told once per job not retried (default: a line on stderr).
+    once a job has failed, to decide whether to resubmit it. ``group_class`` (``snakemake.jobs.GroupJob``,
+    the SLURM profile's one job per shape or pair) takes the largest of its jobs', so a refused mesh
+    would still resubmit its whole group: there it is made 0 as soon as one of its jobs failed for good.
+    ``report(message)`` is told once per job not retried (default: a line on stderr).
     Returns False, changing nothing, when the property is not there (another Snakemake).
     """
     original = job_class.__dict__.get("restart_times")
     if not isinstance(original, property) or original.fget is None:
         return False
+    if group_class is not None:
+        group_property = group_class.__dict__.get("restart_times")
+        if not isinstance(group_property, property) or group_property.fget is None:
+            return False
     report = report or (lambda message: print(message, file=sys.stderr))
     state = getattr(original.fget, "_nssm_retry_state", None)
     if state is not None:  # installed already (the workflow parsed again in this process): a new run
         state.update(since=since, report=report, told={})
+        _install_group(group_class, original.fget._nssm_original)
         return True
     state = {"since": since, "report": report, "told": {}}
 
@@ -91,7 +98,24 @@ def install(job_class, since: float, report=None) -> bool:
     restart_times._nssm_retry_state = state
     restart_times._nssm_original = original
     job_class.restart_times = property(restart_times, original.fset, original.fdel, original.__doc__)
+    _install_group(group_class, original)
     return True
+
+
+def _install_group(group_class, job_original: property):
+    group_original = group_class.__dict__.get("restart_times") if group_class is not None else None
+    if group_original is None or hasattr(group_original.fget, "_nssm_original"):
+        return  # no group class, or filtered already
+
+    def restart_times(group):
+        # a member's own count dropped to 0 by the filter above: that member refused its input
+        if any(job_original.fget(job) and job.restart_times == 0 for job in group.jobs):
+            return 0
+        return group_original.fget(group)
+
+    restart_times._nssm_original = group_original
+    group_class.restart_times = property(restart_times, group_original.fset, group_original.fdel,
+                                         group_original.__doc__)
 
 
 def _describe(job) -> str:

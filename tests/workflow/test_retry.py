@@ -61,6 +61,39 @@ def test_install_sets_the_retries_of_a_permanently_failed_job_to_zero(tmp_path):
     assert not retry.install(Other, 0.0) and Other.restart_times == 1
 
 
+def test_a_group_job_is_not_resubmitted_when_one_of_its_jobs_refused_its_input(tmp_path):
+    class Rule:
+        name = "intake"
+
+    class Job:
+        rule = Rule()
+
+        def __init__(self, log):
+            self.log, self.wildcards_dict = [log], {"shape": log.stem}
+
+        @property
+        def restart_times(self):
+            return 1
+
+    class GroupJob:  # Snakemake's takes the largest of its jobs'
+        def __init__(self, jobs):
+            self.jobs = jobs
+
+        @property
+        def restart_times(self):
+            return max(job.restart_times for job in self.jobs)
+
+    assert retry.install(Job, time.time() - 1, report=lambda message: None, group_class=GroupJob)
+    refused, killed = tmp_path / "refused.log", tmp_path / "killed.log"
+    refused.write_text(REFUSED + "\n")
+    killed.write_text("Killed\n")
+    later = tmp_path / "render-views.log"  # never ran: its intake failed
+    assert GroupJob([Job(refused), Job(later)]).restart_times == 0
+    assert GroupJob([Job(killed), Job(later)]).restart_times == 1
+    assert retry.install(Job, time.time() - 1, group_class=GroupJob)  # parsed again: still one filter
+    assert GroupJob([Job(killed)]).restart_times == 1 and GroupJob([Job(refused)]).restart_times == 0
+
+
 def test_snakemake_resubmits_a_killed_job_but_not_a_refused_one(tmp_path):
     """The real scheduler (local executor) with --retries 1: the filter is what the workflow installs."""
     (tmp_path / "Snakefile").write_text(textwrap.dedent(f"""

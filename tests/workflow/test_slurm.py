@@ -2,12 +2,12 @@
 
 Runs when SLURM answers on this machine (`sudo bash scripts/slurm_local.sh` sets one up; .ci/run
 does so in CI) and the executor plugin is installed; skipped, saying which is missing, otherwise.
-Every job of the toy DAG becomes a SLURM job; the job completion log (what `sacct -c` reads) must
-list each of them as COMPLETED with the CPUs and memory its rule asks for in workflow/resources.yaml.
+The profile groups the jobs: one SLURM job per shape and one per pair. The job completion log (what
+`sacct -c` reads) must list each of them as COMPLETED with at least the CPUs, memory and time that
+each of its rules asks for in workflow/resources.yaml.
 
-The target is `layouts` (intake to cut-slim for the toy pair: 11 SLURM jobs, about 6 minutes here),
-so that CI can afford it; NSSM_SLURM_TARGET=demo runs the whole toy DAG (13 jobs, distill-map at
-200 iterations; 15 minutes on this loaded 2-core machine).
+The target is `layouts` (intake to cut-slim for the toy pair: 11 jobs in 3 SLURM jobs, about 2 minutes here),
+so that CI can afford it; NSSM_SLURM_TARGET=demo runs the whole toy DAG (distill-map at 200 iterations).
 """
 
 import importlib.util
@@ -60,6 +60,18 @@ def _jobcomp_log() -> Path | None:
     return None
 
 
+def _group_rules(names: tuple, table: dict) -> tuple:
+    """``(group, rules)`` from a group job's log folder ``group_<group>_<rule>_<rule>...`` (rules in order)."""
+    group, rest = names
+    rules = []
+    while rest:
+        rule = max((r for r in table if rest == r or rest.startswith(r + "_")), key=len, default=None)
+        assert rule is not None, f"unknown rule in the group job's name: {rest}"
+        rules.append(rule)
+        rest = rest[len(rule) + 1:]
+    return group, tuple(rules)
+
+
 @pytest.mark.slow
 def test_toy_pair_runs_as_slurm_jobs(tmp_path):
     reason = _slurm_up()
@@ -81,36 +93,38 @@ def test_toy_pair_runs_as_slurm_jobs(tmp_path):
     if TARGET == "demo":
         assert read_artifact(pair / "evaluate-nssm.h5", "evaluate").attrs["acc"] < 0.05
 
-    # every job went through sbatch; SLURM's logs are kept per rule, named by SLURM job id
-    submitted = dict(re.findall(r"Job \d+ has been submitted with SLURM jobid (\d+) \(log: (\S+)\)", text))
-    rule_of = {job: re.search(r"/rule_(\w+)/", log).group(1) for job, log in submitted.items()}
-    expected = {"intake": 2, "render_views": 2, "vit_features": 2, "align": 1, "lift_matches": 1, "cone_selection": 1,
-                "cut_slim": 2}
-    if TARGET == "demo":
-        expected.update(overfit=1, distill_map=1, evaluate=1, pair_figures=1)  # demo: the figures too
-    assert sorted(rule_of.values()) == sorted(r for r, n in expected.items() for _ in range(n))
+    # every job went through sbatch, one per shape and one per pair (the profile's groups); SLURM's logs are
+    # kept per group job, in a folder named after the group and its rules
+    submitted = dict(re.findall(r"Job \S+ has been submitted with SLURM jobid (\d+) \(log: (\S+)\)", text))
+    table = resources.load_table()
+    rules_of = {job: _group_rules(re.search(r"/group_(\w+?)_(\w+)/", log).groups(), table) for job, log in submitted.items()}
+    expected = {"shape": ["intake", "render_views", "vit_features"], "pair": ["align", "cone_selection", "cut_slim", "lift_matches"]}
+    if TARGET == "demo":  # the figures and ours evaluated too
+        expected["pair"] = sorted(expected["pair"] + ["distill_map", "evaluate", "overfit", "pair_figures", "refine_map"])
+    assert sorted(rules_of.values()) == sorted([("shape", tuple(expected["shape"]))] * 2 + [("pair", tuple(expected["pair"]))])
     for job, log in submitted.items():
         assert Path(log).is_file(), f"no SLURM log {log} for job {job}"
 
-    # SLURM's own record of the jobs: state and the CPUs / memory / time limit they ran with
+    # SLURM's own record of the jobs: state, and CPUs / memory / time limits that cover each of the group's rules
     jobcomp = _jobcomp_log()
     if jobcomp is not None:
         records = {}
         for line in jobcomp.read_text().splitlines():
             fields = dict(kv.split("=", 1) for kv in line.split() if "=" in kv)
             records[fields.get("JobId")] = fields
-        table = resources.load_table()
-        for job, rule in rule_of.items():
+        for job, (group, rules) in rules_of.items():
             rec = records.get(job)
-            assert rec is not None, f"SLURM job {job} ({rule}) is not in {jobcomp}"
-            assert rec["JobState"] == "COMPLETED", (rule, rec["JobState"])
-            entry = {**table["default"], **table.get(rule, {})}
+            assert rec is not None, f"SLURM job {job} ({group}) is not in {jobcomp}"
+            assert rec["JobState"] == "COMPLETED", (group, rec["JobState"])
+            entries = [{**table["default"], **table.get(rule, {})} for rule in rules]
             tres = dict(kv.split("=", 1) for kv in rec["Tres"].split(","))
-            assert tres["cpu"] == str(entry["threads"]), (rule, tres)
-            assert tres["mem"] == f"{entry['mem_mb']}M", (rule, tres)
-            assert rec["TimeLimit"] == str(entry["runtime"]), (rule, rec["TimeLimit"])
-        sacct = subprocess.run(["sacct", "-c", "-n", "-X", "--format=JobID,State", "-j", ",".join(rule_of)],
+            mem_mb = int(tres["mem"][:-1]) * (1024 if tres["mem"].endswith("G") else 1)
+            assert int(tres["cpu"]) >= max(e["threads"] for e in entries), (group, tres)
+            assert mem_mb >= max(e["mem_mb"] for e in entries), (group, tres)
+            # the group's layers run one after another: its time limit adds theirs up (parallel jobs share one)
+            assert int(rec["TimeLimit"]) >= max(e["runtime"] for e in entries) + len(entries) - 1, (group, rec["TimeLimit"])
+        sacct = subprocess.run(["sacct", "-c", "-n", "-X", "--format=JobID,State", "-j", ",".join(rules_of)],
                                capture_output=True, text=True, timeout=60)
         if sacct.returncode == 0:
-            assert sacct.stdout.count("COMPLETED") >= len(rule_of), sacct.stdout
-    print(f"\ntoy pair, target {TARGET} ({SHORT}) through SLURM: {wall:.0f} s wall, {len(rule_of)} SLURM jobs")
+            assert sacct.stdout.count("COMPLETED") >= len(rules_of), sacct.stdout
+    print(f"\ntoy pair, target {TARGET} ({SHORT}) through SLURM: {wall:.0f} s wall, {len(rules_of)} SLURM jobs")

@@ -10,7 +10,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from snakemake.exceptions import WorkflowError
-from snakemake.jobs import Job as _SnakemakeJob
+from snakemake.jobs import GroupJob as _SnakemakeGroupJob, Job as _SnakemakeJob
 
 from nssm import catalog
 from nssm.artifact import damage, file_sha256, remove_stale_temporaries
@@ -51,10 +51,11 @@ except NssmError as _exc:
 # Retries (the SLURM profile's `retries: 1`) only for failures a retry can fix. Snakemake 9.27 has no
 # per-exit-code retry, so the job's stage log decides: a stage that refused its input (exit 2, "error:
 # stage X failed: ...") or is not implemented (exit 3) is not resubmitted, with a line saying so;
-# a job killed for memory or time, a lost node or a traceback is retried with more (resources_of).
+# a job killed for memory or time, a lost node or a traceback is retried with more (resources_of). A group
+# job (the SLURM profile: one per shape or pair) is not resubmitted when one of its jobs failed for good.
 # nssm/retry.py says why this is not done from resources_of. A log older than this run (less 30 s
 # of clock skew between hosts) is an earlier run's and does not count.
-if not retry.install(_SnakemakeJob, time.time() - 30):
+if not retry.install(_SnakemakeJob, time.time() - 30, group_class=_SnakemakeGroupJob):
     print("warning: this Snakemake cannot be told which failures not to retry: every failed job is retried",
           file=sys.stderr)
 

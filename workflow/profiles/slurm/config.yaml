@@ -32,6 +32,29 @@ retries: 1                # resubmit a failed job once, with 2x memory and wall 
 latency-wait: 60          # seconds to wait for outputs to appear on a shared filesystem
 printshellcmds: true
 
+# One SLURM job per shape (intake, render-views, vit-features) and one per pair (its stages from align
+# on, evaluate and figures included) instead of one per stage: every SLURM job starts Snakemake again in
+# its allocation (15-20 s) and waits for the executor's status poll, which cost more than most stages
+# themselves. A group job asks for what its widest layer needs (parallel jobs add up, sequential ones take
+# the max) and for the sum of its layers' runtimes. The shape jobs stay shared by every pair that needs them.
+groups:
+  intake: shape
+  render_views: shape
+  vit_features: shape
+  align: pair
+  lift_matches: pair
+  cone_selection: pair
+  cut_slim: pair
+  overfit: pair
+  distill_map: pair
+  refine_map: pair
+  baseline_zoomout: pair
+  baseline_icp: pair
+  baseline_bim: pair
+  evaluate: pair
+  pair_figures: pair
+  export_map: pair
+
 # Site settings: uncomment what your cluster needs (or pass --slurm-... flags).
 # default-resources:
 #   slurm_partition: cpu

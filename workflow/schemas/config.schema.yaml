@@ -749,6 +749,8 @@ properties:
         description: >
           Width of the fresh h distilled onto B's new layout (relayout_b, or fourier_octaves > 0; MapNet's
           hidden layers, distill-map's h has 128). Ignored where h is warm-started from distill-map's weights.
+          64 was worse on all six FAUST tuning pairs (Acc 0.0239 against 0.0207) for about a third less
+          time (bench/results/refine_h_width_faust_r.md).
       relayout_b:
         type: boolean
         default: true

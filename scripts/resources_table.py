@@ -35,7 +35,8 @@ def benchmark_patterns(rules_dir=REPO / "workflow" / "rules") -> list[tuple[str,
             quoted = re.findall(r'"([^"]*)"', bench.group(1))
             if not quoted:
                 continue
-            filename = quoted[-1].rsplit("/", 1)[-1]
+            # the rules write paths as f-strings: a wildcard there is {{name}}
+            filename = quoted[-1].rsplit("/", 1)[-1].replace("{{", "{").replace("}}", "}")
             regex = re.escape(filename)
             regex = re.sub(r"\\\{[^}]*\\\}", "[^/]+", regex)
             out.append((name.group(1), re.compile(regex + "$")))

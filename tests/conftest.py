@@ -82,7 +82,7 @@ def copy_workflow(root, fake_stage):
     ``fake_stage(script_name)`` gives each double's source. Returns ``root``."""
     import shutil
 
-    for name in ("Snakefile", "workflow", "nssm", "scripts"):
+    for name in ("Snakefile", "workflow", "envs", "nssm", "scripts"):  # envs: the rules' conda env files
         src = REPO / name
         (shutil.copytree if src.is_dir() else shutil.copy)(src, root / name)
     (root / "stages").mkdir()

@@ -114,6 +114,25 @@ def test_bad_config_stops_the_workflow_by_key_name(repo):
     assert "config key 'cut_slim'" in text and "'slim_iters' was unexpected" in text
 
 
+def test_lint_finds_only_the_explained_findings():
+    """`snakemake --lint`: the findings docs/architecture.md explains, and nothing else."""
+    out = snakemake("--lint", check=False)
+    found, subject = set(), None
+    for line in (out.stdout + out.stderr).splitlines():
+        header = re.match(r"Lints for (rule \w+|snakefile \S+)", line)
+        if header:
+            subject = header.group(1)
+        item = re.match(r"    \* (.+?):?$", line)
+        if item and subject:
+            found.add((subject, item.group(1).rstrip(".:")))
+    assert found == {
+        ("rule report", "No log directive defined"),
+        ("rule demo", "No log directive defined"),
+        ("rule bench", "No log directive defined"),
+        ("rule bench", "Migrate long run directives into scripts or notebooks"),
+    }, sorted(found)
+
+
 FAKE_STAGE = textwrap.dedent(
     """
     # Test double for a stage: records its arguments in its output. Used only to exercise the DAG.

@@ -31,10 +31,13 @@ config.update(_resolved)
 
 PYTHON = sys.executable
 STAGES = REPO / "stages"
+# The software every stage rule runs with under `--sdm conda` (it defers to envs/requirements.txt; `make setup`
+# installs the same into .venv, which is how the tests and CI run the stages).
+CONDA_ENV = str(REPO / "envs" / "environment.yaml")
 RES = config["results"]
-SHAPE_DIR = RES + "/{dataset}/shapes/{shape}"
-PAIR_DIR = RES + "/{dataset}/pairs/{src}/{tgt}"
-LOGS = RES + "/{dataset}/logs"
+SHAPE_DIR = f"{RES}/{{dataset}}/shapes/{{shape}}"
+PAIR_DIR = f"{RES}/{{dataset}}/pairs/{{src}}/{{tgt}}"
+LOGS = f"{RES}/{{dataset}}/logs"
 
 
 # Threads, memory and wall time per rule: workflow/resources.yaml (measured, docs/resources.md) <
@@ -120,7 +123,7 @@ def _quarantine_damaged_artifacts():
                 except OSError:  # gone meanwhile (another run replaced it)
                     continue
                 if reason:
-                    path.replace(path.with_name(path.name + ".corrupt"))
+                    path.replace(path.with_name(f"{path.name}.corrupt"))
                     print(f"warning: {path}: {reason}; moved to {path.name}.corrupt, it will be recomputed",
                           file=sys.stderr)
 
@@ -165,7 +168,7 @@ def flags(section):
 
 
 def stage(stage_id):
-    """The params every stage rule has: the stage's script, its code fingerprint (an edit reruns it) and
+    """The params of every stage's rule: the stage's script, its code fingerprint (an edit reruns it) and
     its config section's parameters as flags (none for a stage without a section, e.g. baseline-zoomout)."""
     section = catalog.STAGE_BY_ID[stage_id].module
     return {"python": PYTHON, "script": stage_script(stage_id), "code": code(stage_id),
@@ -262,3 +265,65 @@ def all_shape_outputs(stage):
     return [
         f"{RES}/{name}/shapes/{shape}/{stage}.h5" for name in run_datasets(config) for shape in MANIFEST[name][1]
     ]
+
+
+# Input functions of the pair rules (which files a job reads, depending on the config).
+
+
+def get_bim_archive(wildcards):
+    entry = config["datasets"][wildcards.dataset]
+    return str(bim_maps_path(entry["adapter"], dataset_root(wildcards.dataset)))
+
+
+def get_map(wildcards):
+    return f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/{map_source(wildcards.dataset, wildcards.method)[1]}"
+
+
+def pair_mesh_path(wildcards, which):
+    """The input mesh file of the pair's source ('src') or target ('tgt'), as intake reads it."""
+    entry = config["datasets"][wildcards.dataset]
+    return str(adapter(entry["adapter"]).mesh_path(dataset_root(wildcards.dataset), getattr(wildcards, which)))
+
+
+def pair_mesh(which):
+    """Input function: pair_mesh_path, or nothing when the file is missing (intake fails and names it)."""
+
+    def get(wildcards):
+        path = pair_mesh_path(wildcards, which)
+        return path if Path(path).exists() else []
+
+    return get
+
+
+def final_map(wildcards):
+    return f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/{map_source(wildcards.dataset, 'nssm')[1]}"
+
+
+def neural_surfaces(wildcards):
+    """overfit-fB is an input only with distill_map.surface neural; overfit-fA too when the smoothness
+    acts on the surface-to-surface map (neural_smoothness: surface_map)."""
+    p = stage_params(config, "distill_map", wildcards.dataset)
+    if p["surface"] != "neural":
+        return {}
+    base = f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}"
+    out = {"surface_b": f"{base}/overfit-fB.h5"}
+    if p["neural_smoothness"] == "surface_map":
+        out["surface_a"] = f"{base}/overfit-fA.h5"
+    return out
+
+
+def surface_args(wildcards, input):
+    return " ".join(f"--{key.replace('_', '-')} {input[key]}" for key in ("surface_a", "surface_b") if key in input.keys())
+
+
+def cut_guide_inputs(wildcards):
+    """B's cut follows the images of A's under the fuzzy matches (cut_slim.guide_b: matches): side B then
+    reads A's intake and the matches too."""
+    if wildcards.side != "B" or stage_params(config, "cut_slim", wildcards.dataset)["guide_b"] != "matches":
+        return {}
+    matches = rules.lift_matches.output.artifact.format(dataset=wildcards.dataset, src=wildcards.src, tgt=wildcards.tgt)
+    return {"intake_a": shape_file("intake", "src")(wildcards), "matches": matches}
+
+
+def cut_guide_args(wildcards, input):
+    return " ".join(f"--{key.replace('_', '-')} {input[key]}" for key in ("intake_a", "matches") if key in input.keys())

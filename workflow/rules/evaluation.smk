@@ -6,52 +6,6 @@
 # ZoomOut vertex map (evaluate reads the fields the catalog names).
 
 
-def refine_enabled(dataset):
-    return catalog.refine_enabled(config, dataset)
-
-
-def map_source(dataset, method):
-    """(stage that wrote the method's dense maps, its file name in the pair folder)."""
-    m = catalog.method_source(method, refine_enabled(dataset))
-    return m.map_stage, m.map_file
-
-
-def our_methods(dataset):
-    return catalog.our_methods(refine_enabled(dataset))
-
-
-def dataset_methods(dataset):
-    """Our methods and the configured baselines the DAG computes for this dataset (bim only where it is stored)."""
-    return our_methods(dataset) + dataset_baselines(config["datasets"][dataset]["adapter"], config["baselines"])
-
-
-def report_methods(dataset):
-    """dataset_methods plus the baselines shown from stored results only (SHREC'07's BIM errors)."""
-    entry = config["datasets"][dataset]
-    return dataset_methods(dataset) + stored_result_baselines(entry["adapter"], config["baselines"])
-
-
-def all_baseline_outputs():
-    """The baselines' evaluate artifacts of every pair of the datasets named by `run` (none for a dataset
-    without ground truth: adapter files)."""
-    return [
-        path
-        for name in run_datasets(config)
-        if adapter(config["datasets"][name]["adapter"]).has_ground_truth
-        for method in dataset_baselines(config["datasets"][name]["adapter"], config["baselines"])
-        for path in pair_outputs(name, f"evaluate-{method}")
-    ]
-
-
-def all_our_outputs():
-    """Our evaluate artifacts (final map, and the map before refinement where refine-map runs); none for a
-    dataset without ground truth (adapter files: `all` exports its maps instead, workflow/rules/export.smk)."""
-    return [path for name in run_datasets(config)
-            if adapter(config["datasets"][name]["adapter"]).has_ground_truth
-            for method in our_methods(name)
-            for path in pair_outputs(name, f"evaluate-{method}")]
-
-
 wildcard_constraints:
     method="|".join(catalog.METHOD_BY_NAME),
 
@@ -66,16 +20,18 @@ rule baseline_zoomout:
         intake_a=shape_file("intake", "src"),
         intake_b=shape_file("intake", "tgt"),
     output:
-        artifact=PAIR_DIR + "/baseline-zoomout{variant}.h5",
+        artifact=f"{PAIR_DIR}/baseline-zoomout{{variant}}.h5",
     wildcard_constraints:
         variant="|_paper",
     params:
         **stage("baseline-zoomout"),
         preset=lambda wildcards: ZOOMOUT_PRESET[wildcards.variant],
     log:
-        LOGS + "/pairs/{src}/{tgt}/baseline-zoomout{variant}.log",
+        f"{LOGS}/pairs/{{src}}/{{tgt}}/baseline-zoomout{{variant}}.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/baseline-zoomout{variant}.tsv"
+        f"{RES}/{{dataset}}/benchmarks/pairs/{{src}}/{{tgt}}/baseline-zoomout{{variant}}.tsv"
+    conda:
+        CONDA_ENV
     threads: threads_of("baseline_zoomout")
     resources:
         **resources_of("baseline_zoomout"),
@@ -91,13 +47,15 @@ rule baseline_icp:
         intake_b=shape_file("intake", "tgt"),
         align=rules.align.output.artifact,
     output:
-        artifact=PAIR_DIR + "/baseline-icp.h5",
+        artifact=f"{PAIR_DIR}/baseline-icp.h5",
     params:
         **stage("baseline-icp"),
     log:
-        LOGS + "/pairs/{src}/{tgt}/baseline-icp.log",
+        f"{LOGS}/pairs/{{src}}/{{tgt}}/baseline-icp.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/baseline-icp.tsv"
+        f"{RES}/{{dataset}}/benchmarks/pairs/{{src}}/{{tgt}}/baseline-icp.tsv"
+    conda:
+        CONDA_ENV
     threads: threads_of("baseline_icp")
     resources:
         **resources_of("baseline_icp"),
@@ -107,11 +65,6 @@ rule baseline_icp:
         )
 
 
-def get_bim_archive(wildcards):
-    entry = config["datasets"][wildcards.dataset]
-    return str(bim_maps_path(entry["adapter"], dataset_root(wildcards.dataset)))
-
-
 rule baseline_bim:
     # Only requested for datasets whose adapter ships BIM's dense maps (dataset_methods).
     input:
@@ -119,13 +72,15 @@ rule baseline_bim:
         intake_b=shape_file("intake", "tgt"),
         archive=get_bim_archive,
     output:
-        artifact=PAIR_DIR + "/baseline-bim.h5",
+        artifact=f"{PAIR_DIR}/baseline-bim.h5",
     params:
         **stage("baseline-bim"),
     log:
-        LOGS + "/pairs/{src}/{tgt}/baseline-bim.log",
+        f"{LOGS}/pairs/{{src}}/{{tgt}}/baseline-bim.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/baseline-bim.tsv"
+        f"{RES}/{{dataset}}/benchmarks/pairs/{{src}}/{{tgt}}/baseline-bim.tsv"
+    conda:
+        CONDA_ENV
     threads: threads_of("baseline_bim")
     resources:
         **resources_of("baseline_bim"),
@@ -136,10 +91,6 @@ rule baseline_bim:
         )
 
 
-def get_map(wildcards):
-    return f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/{map_source(wildcards.dataset, wildcards.method)[1]}"
-
-
 rule evaluate:
     input:
         intake_a=shape_file("intake", "src"),
@@ -147,16 +98,18 @@ rule evaluate:
         map=get_map,
         ground_truth=get_ground_truth,
     output:
-        artifact=PAIR_DIR + "/evaluate-{method}.h5",
+        artifact=f"{PAIR_DIR}/evaluate-{{method}}.h5",
     params:
         **stage("evaluate"),
         map_stage=lambda wildcards: map_source(wildcards.dataset, wildcards.method)[0],
         adapter=lambda wildcards: config["datasets"][wildcards.dataset]["adapter"],
         root=lambda wildcards: str(dataset_root(wildcards.dataset)),
     log:
-        LOGS + "/pairs/{src}/{tgt}/evaluate-{method}.log",
+        f"{LOGS}/pairs/{{src}}/{{tgt}}/evaluate-{{method}}.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/evaluate-{method}.tsv"
+        f"{RES}/{{dataset}}/benchmarks/pairs/{{src}}/{{tgt}}/evaluate-{{method}}.tsv"
+    conda:
+        CONDA_ENV
     threads: threads_of("evaluate")
     resources:
         **resources_of("evaluate"),

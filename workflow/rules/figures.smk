@@ -1,17 +1,7 @@
 # Reporting: per-pair diagnostic figures (cones and cut on a render, UV layouts, colour transfer).
-# Not part of `all`; the `figures` target in the Snakefile builds them for every pair of `run`.
+# Not part of `all`; the `figures` target (targets.smk) builds them for every pair of `run`.
 
-FIGURES_DIR = PAIR_DIR + "/figures"
-
-
-def all_pair_figures():
-    """Every figure file of every pair of the datasets named by `run` (the `figures` target)."""
-    return [
-        path
-        for name in run_datasets(config)
-        for src, tgt in MANIFEST[name][0]
-        for path in expand(rules.pair_figures.output, dataset=name, src=src, tgt=tgt)
-    ]
+FIGURES_DIR = f"{PAIR_DIR}/figures"
 
 
 rule pair_figures:
@@ -24,20 +14,22 @@ rule pair_figures:
         map=lambda wildcards: f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/"
         + map_source(wildcards.dataset, "nssm")[1],
     output:
-        cones_cut_a=FIGURES_DIR + "/cones_cut_A.png",
-        cones_cut_b=FIGURES_DIR + "/cones_cut_B.png",
-        uv_a=FIGURES_DIR + "/uv_A.png",
-        uv_b=FIGURES_DIR + "/uv_B.png",
-        transfer=FIGURES_DIR + "/transfer.png",
-        transfer_a=FIGURES_DIR + "/transfer_A.ply",
-        transfer_b=FIGURES_DIR + "/transfer_B.ply",
+        cones_cut_a=f"{FIGURES_DIR}/cones_cut_A.png",
+        cones_cut_b=f"{FIGURES_DIR}/cones_cut_B.png",
+        uv_a=f"{FIGURES_DIR}/uv_A.png",
+        uv_b=f"{FIGURES_DIR}/uv_B.png",
+        transfer=f"{FIGURES_DIR}/transfer.png",
+        transfer_a=f"{FIGURES_DIR}/transfer_A.ply",
+        transfer_b=f"{FIGURES_DIR}/transfer_B.ply",
     params:
         **stage("pair-figures"),
         out_dir=lambda wildcards, output: str(Path(output.transfer).parent),
     log:
-        LOGS + "/pairs/{src}/{tgt}/figures.log",
+        f"{LOGS}/pairs/{{src}}/{{tgt}}/figures.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/figures.tsv"
+        f"{RES}/{{dataset}}/benchmarks/pairs/{{src}}/{{tgt}}/figures.tsv"
+    conda:
+        CONDA_ENV
     threads: threads_of("pair_figures")
     resources:
         **resources_of("pair_figures"),

@@ -2,15 +2,17 @@ rule intake:
     input:
         mesh=get_mesh,
     output:
-        artifact=SHAPE_DIR + "/intake.h5",
+        artifact=f"{SHAPE_DIR}/intake.h5",
     params:
         mesh=mesh_path,
         mesh_sha256=mesh_checksum,  # a changed file or root reruns intake, whatever its mtime
         **stage("intake"),
     log:
-        LOGS + "/shapes/{shape}/intake.log",
+        f"{LOGS}/shapes/{{shape}}/intake.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/shapes/{shape}/intake.tsv"
+        f"{RES}/{{dataset}}/benchmarks/shapes/{{shape}}/intake.tsv"
+    conda:
+        CONDA_ENV
     threads: threads_of("intake")
     resources:
         **resources_of("intake"),

@@ -6,13 +6,15 @@ rule overfit:
     input:
         cut=rules.cut_slim.output.artifact,
     output:
-        artifact=PAIR_DIR + "/overfit-f{side}.h5",
+        artifact=f"{PAIR_DIR}/overfit-f{{side}}.h5",
     params:
         **stage("overfit"),
     log:
-        LOGS + "/pairs/{src}/{tgt}/overfit-f{side}.log",
+        f"{LOGS}/pairs/{{src}}/{{tgt}}/overfit-f{{side}}.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/overfit-f{side}.tsv"
+        f"{RES}/{{dataset}}/benchmarks/pairs/{{src}}/{{tgt}}/overfit-f{{side}}.tsv"
+    conda:
+        CONDA_ENV
     threads: threads_of("overfit")
     resources:
         **resources_of("overfit"),
@@ -22,23 +24,6 @@ rule overfit:
         )
 
 
-def neural_surfaces(wildcards):
-    """overfit-fB is an input only with distill_map.surface neural; overfit-fA too when the smoothness
-    acts on the surface-to-surface map (neural_smoothness: surface_map)."""
-    p = stage_params(config, "distill_map", wildcards.dataset)
-    if p["surface"] != "neural":
-        return {}
-    base = f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}"
-    out = {"surface_b": f"{base}/overfit-fB.h5"}
-    if p["neural_smoothness"] == "surface_map":
-        out["surface_a"] = f"{base}/overfit-fA.h5"
-    return out
-
-
-def surface_args(wildcards, input):
-    return " ".join(f"--{key.replace('_', '-')} {input[key]}" for key in ("surface_a", "surface_b") if key in input.keys())
-
-
 rule distill_map:
     input:
         unpack(neural_surfaces),
@@ -46,14 +31,16 @@ rule distill_map:
         cut_b=for_side(rules.cut_slim.output.artifact, "B"),
         matches=rules.lift_matches.output.artifact,
     output:
-        artifact=PAIR_DIR + "/distill-map.h5",
+        artifact=f"{PAIR_DIR}/distill-map.h5",
     params:
         **stage("distill-map"),
         surface_args=surface_args,
     log:
-        LOGS + "/pairs/{src}/{tgt}/distill-map.log",
+        f"{LOGS}/pairs/{{src}}/{{tgt}}/distill-map.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/distill-map.tsv"
+        f"{RES}/{{dataset}}/benchmarks/pairs/{{src}}/{{tgt}}/distill-map.tsv"
+    conda:
+        CONDA_ENV
     threads: threads_of("distill_map")
     resources:
         **resources_of("distill_map"),
@@ -74,14 +61,16 @@ rule refine_map:
         cut_b=for_side(rules.cut_slim.output.artifact, "B"),
         distill=rules.distill_map.output.artifact,
     output:
-        artifact=PAIR_DIR + "/refine-map.h5",
+        artifact=f"{PAIR_DIR}/refine-map.h5",
     params:
         **stage("refine-map"),
         surface_args=lambda wildcards, input: f"--surface-b {input.surface_b}" if "surface_b" in input.keys() else "",
     log:
-        LOGS + "/pairs/{src}/{tgt}/refine-map.log",
+        f"{LOGS}/pairs/{{src}}/{{tgt}}/refine-map.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/refine-map.tsv"
+        f"{RES}/{{dataset}}/benchmarks/pairs/{{src}}/{{tgt}}/refine-map.tsv"
+    conda:
+        CONDA_ENV
     threads: threads_of("refine_map")
     resources:
         **resources_of("refine_map"),

@@ -4,22 +4,8 @@
 # skips this rule, so the onerror handler below writes the page anyway, with the failed pairs and
 # the error of each, read from the logs.
 
-import subprocess
-
-REPORT_STEM = RES + "/bench/" + config["run"].replace(",", "+")
+REPORT_STEM = f'{RES}/bench/{config["run"].replace(",", "+")}'
 REPORT_SCRIPT = REPO / "scripts" / "report_html.py"
-
-
-def write_batch_report(html_path, config_path, cfg=None):
-    """The page of the datasets ``cfg`` (default: the run's config) names, beside that config."""
-    import yaml
-
-    Path(config_path).parent.mkdir(parents=True, exist_ok=True)
-    Path(config_path).write_text(yaml.safe_dump(dict(config if cfg is None else cfg), sort_keys=False))
-    subprocess.run(
-        [PYTHON, str(REPORT_SCRIPT), "--results", RES, "--config", str(config_path), "--out", str(html_path)],
-        check=True,
-    )
 
 
 rule report:
@@ -30,13 +16,13 @@ rule report:
         all_our_outputs(),
         all_baseline_outputs(),
     run:
-        write_batch_report(REPORT_STEM + ".html", REPORT_STEM + ".config.yaml")
+        write_batch_report(f"{REPORT_STEM}.html", f"{REPORT_STEM}.config.yaml")
 
 
 onerror:
     if "report" in set(workflow.dag_settings.targets or ()):
         try:
-            write_batch_report(REPORT_STEM + ".html", REPORT_STEM + ".config.yaml")
+            write_batch_report(f"{REPORT_STEM}.html", f"{REPORT_STEM}.config.yaml")
             print(f"some jobs failed; {REPORT_STEM}.html lists them with their errors", file=sys.stderr)
         except Exception as exc:  # the run already failed; say why the page is missing, keep the real error
             print(f"the report could not be written after the failure: {exc}", file=sys.stderr)

@@ -4,15 +4,17 @@
 
 rule render_views:
     input:
-        intake=SHAPE_DIR + "/intake.h5",
+        intake=f"{SHAPE_DIR}/intake.h5",
     output:
-        artifact=SHAPE_DIR + "/render-views.h5",
+        artifact=f"{SHAPE_DIR}/render-views.h5",
     params:
         **stage("render-views"),
     log:
-        LOGS + "/shapes/{shape}/render-views.log",
+        f"{LOGS}/shapes/{{shape}}/render-views.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/shapes/{shape}/render-views.tsv"
+        f"{RES}/{{dataset}}/benchmarks/shapes/{{shape}}/render-views.tsv"
+    conda:
+        CONDA_ENV
     threads: threads_of("render_views")
     resources:
         **resources_of("render_views"),
@@ -24,16 +26,18 @@ rule render_views:
 
 rule vit_features:
     input:
-        views=SHAPE_DIR + "/render-views.h5",
-        intake=SHAPE_DIR + "/intake.h5",
+        views=f"{SHAPE_DIR}/render-views.h5",
+        intake=f"{SHAPE_DIR}/intake.h5",
     output:
-        artifact=SHAPE_DIR + "/vit-features.h5",
+        artifact=f"{SHAPE_DIR}/vit-features.h5",
     params:
         **stage("vit-features"),
     log:
-        LOGS + "/shapes/{shape}/vit-features.log",
+        f"{LOGS}/shapes/{{shape}}/vit-features.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/shapes/{shape}/vit-features.tsv"
+        f"{RES}/{{dataset}}/benchmarks/shapes/{{shape}}/vit-features.tsv"
+    conda:
+        CONDA_ENV
     threads: threads_of("vit_features")
     resources:
         **resources_of("vit_features"),
@@ -50,13 +54,15 @@ rule align:
         intake_a=shape_file("intake", "src"),
         intake_b=shape_file("intake", "tgt"),
     output:
-        artifact=PAIR_DIR + "/align.h5",
+        artifact=f"{PAIR_DIR}/align.h5",
     params:
         **stage("align"),
     log:
-        LOGS + "/pairs/{src}/{tgt}/align.log",
+        f"{LOGS}/pairs/{{src}}/{{tgt}}/align.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/align.tsv"
+        f"{RES}/{{dataset}}/benchmarks/pairs/{{src}}/{{tgt}}/align.tsv"
+    conda:
+        CONDA_ENV
     threads: threads_of("align")
     resources:
         **resources_of("align"),
@@ -77,14 +83,16 @@ rule lift_matches:
         intake_b=shape_file("intake", "tgt"),
         align=rules.align.output.artifact,
     output:
-        artifact=PAIR_DIR + "/lift-matches.h5",
+        artifact=f"{PAIR_DIR}/lift-matches.h5",
     params:
         saliency=lambda wildcards: stage_params(config, "vit_features", wildcards.dataset)["saliency_threshold"],
         **stage("lift-matches"),
     log:
-        LOGS + "/pairs/{src}/{tgt}/lift-matches.log",
+        f"{LOGS}/pairs/{{src}}/{{tgt}}/lift-matches.log",
     benchmark:
-        RES + "/{dataset}/benchmarks/pairs/{src}/{tgt}/lift-matches.tsv"
+        f"{RES}/{{dataset}}/benchmarks/pairs/{{src}}/{{tgt}}/lift-matches.tsv"
+    conda:
+        CONDA_ENV
     threads: threads_of("lift_matches")
     resources:
         **resources_of("lift_matches"),

@@ -4,7 +4,14 @@
 Prints a table: seconds in total and per view for face ids (embree ray casting) and shading, the artifact
 write and its size, peak RSS; then the agreement of the face-id buffers with the exact float64 ray caster
 on every 10th view, for embree and (``--gl``, default on) for an OpenGL flat-colour id pass through pyrender
-with OSMesa and multisampling disabled, the alternative this project measured and rejected.
+with OSMesa and multisampling disabled, the alternative this project measured and rejected. pyrender is not
+part of nssm's install; the GL pass needs
+
+    apt-get install -y libosmesa6
+    .venv/bin/python -m pip install pyrender==0.1.45 && .venv/bin/python -m pip install PyOpenGL==3.1.10
+
+(pyrender pins PyOpenGL 3.1.0, which breaks OSMesa; pip's warning about the pin is expected), and is skipped,
+saying so, without them.
 
     python bench/bench_render.py [--mesh PATH] [--resolution 448] [--no-gl]
 """
@@ -49,7 +56,7 @@ def gl_face_ids(V, F, rotations, res, yfov_deg, distance):
         renderer = pyrender.OffscreenRenderer(res, res)
     except Exception as exc:  # noqa: BLE001 - a benchmark reports and goes on
         print(f"GL id pass skipped: {type(exc).__name__}: {exc} "
-              "(apt-get install -y libosmesa6; PYOPENGL_PLATFORM=osmesa)")
+              "(not part of nssm's install: see this script's docstring)")
         return None, None
     ids = np.arange(1, len(F) + 1)
     colour = np.stack([ids & 255, (ids >> 8) & 255, (ids >> 16) & 255, np.full_like(ids, 255)], -1) / 255.0

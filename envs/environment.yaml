@@ -8,4 +8,3 @@ dependencies:
   - pip:
       - torch==2.13.0
       - -r requirements.txt
-      - PyOpenGL==3.1.10

@@ -250,6 +250,14 @@ def test_a_changed_mesh_or_root_reruns_intake(fake_workflow):
     assert planned_jobs("demo", cwd=fake_workflow) == NOTHING
 
 
+def test_snakemakes_own_report_holds_the_pair_figures(fake_workflow, tmp_path):
+    page = tmp_path / "report.html"
+    snakemake("--report", str(page), "demo", cwd=fake_workflow)
+    text = page.read_text(errors="replace")
+    for name in ("transfer.png", "uv_A.png", "uv_B.png", "cones_cut_A.png", "Colour transfer", "UV layouts"):
+        assert name in text, name
+
+
 def test_stale_temporaries_are_removed_when_the_workflow_starts(fake_workflow):
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()

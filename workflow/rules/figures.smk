@@ -14,11 +14,17 @@ rule pair_figures:
         map=lambda wildcards: f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/"
         + map_source(wildcards.dataset, "nssm")[1],
     output:
-        cones_cut_a=f"{FIGURES_DIR}/cones_cut_A.png",
-        cones_cut_b=f"{FIGURES_DIR}/cones_cut_B.png",
-        uv_a=f"{FIGURES_DIR}/uv_A.png",
-        uv_b=f"{FIGURES_DIR}/uv_B.png",
-        transfer=f"{FIGURES_DIR}/transfer.png",
+        # report(): the PNGs also appear in Snakemake's own report (snakemake --report, README), by pair
+        cones_cut_a=report(f"{FIGURES_DIR}/cones_cut_A.png", caption="../report/cones_cut.rst", category="Cones and cut",
+                           subcategory="{dataset} {src} -> {tgt}", labels={"pair": "{src} -> {tgt}", "side": "A"}),
+        cones_cut_b=report(f"{FIGURES_DIR}/cones_cut_B.png", caption="../report/cones_cut.rst", category="Cones and cut",
+                           subcategory="{dataset} {src} -> {tgt}", labels={"pair": "{src} -> {tgt}", "side": "B"}),
+        uv_a=report(f"{FIGURES_DIR}/uv_A.png", caption="../report/uv.rst", category="UV layouts",
+                    subcategory="{dataset} {src} -> {tgt}", labels={"pair": "{src} -> {tgt}", "side": "A"}),
+        uv_b=report(f"{FIGURES_DIR}/uv_B.png", caption="../report/uv.rst", category="UV layouts",
+                    subcategory="{dataset} {src} -> {tgt}", labels={"pair": "{src} -> {tgt}", "side": "B"}),
+        transfer=report(f"{FIGURES_DIR}/transfer.png", caption="../report/transfer.rst", category="Colour transfer",
+                        subcategory="{dataset} {src} -> {tgt}", labels={"pair": "{src} -> {tgt}"}),
         transfer_a=f"{FIGURES_DIR}/transfer_A.ply",
         transfer_b=f"{FIGURES_DIR}/transfer_B.ply",
     params:

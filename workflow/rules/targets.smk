@@ -27,7 +27,8 @@ rule bench:
         all_our_outputs(),
         all_baseline_outputs(),
     output:
-        table=f'{RES}/bench/batch-{config["run"].replace(",", "+")}.md',
+        table=report(f'{RES}/bench/batch-{config["run"].replace(",", "+")}.md', caption="../report/bench_table.rst",
+                     category="Results table"),
     params:
         script=str(REPO / "scripts" / "bench_table.py"),
         sets=[(name, str(_repo_path(config["datasets"][name]["pairs"])), config["datasets"][name]["limit"],

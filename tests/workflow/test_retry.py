@@ -29,7 +29,9 @@ def test_the_permanent_error_line_is_found_at_the_end_of_a_fresh_log(tmp_path):
     assert retry.permanent_failure([log], start) is None
 
 
-def test_install_sets_the_retries_of_a_permanently_failed_job_to_zero(tmp_path):
+def _job_class():
+    """A fresh stand-in for snakemake.jobs.Job (install patches the class): one log, one configured retry."""
+
     class Rule:
         name = "intake"
 
@@ -43,6 +45,11 @@ def test_install_sets_the_retries_of_a_permanently_failed_job_to_zero(tmp_path):
         def restart_times(self):
             return 1
 
+    return Job
+
+
+def test_install_sets_the_retries_of_a_permanently_failed_job_to_zero(tmp_path):
+    Job = _job_class()
     told = []
     assert retry.install(Job, time.time() - 1, report=told.append)
     assert retry.install(Job, time.time() - 1, report=told.append)  # twice (the workflow parsed again): one filter
@@ -62,18 +69,7 @@ def test_install_sets_the_retries_of_a_permanently_failed_job_to_zero(tmp_path):
 
 
 def test_a_group_job_is_not_resubmitted_when_one_of_its_jobs_refused_its_input(tmp_path):
-    class Rule:
-        name = "intake"
-
-    class Job:
-        rule = Rule()
-
-        def __init__(self, log):
-            self.log, self.wildcards_dict = [log], {"shape": log.stem}
-
-        @property
-        def restart_times(self):
-            return 1
+    Job = _job_class()
 
     class GroupJob:  # Snakemake's takes the largest of its jobs'
         def __init__(self, jobs):

@@ -275,8 +275,13 @@ def get_bim_archive(wildcards):
     return str(bim_maps_path(entry["adapter"], dataset_root(wildcards.dataset)))
 
 
+def pair_map_file(wildcards, method):
+    """The artifact holding ``method``'s dense maps for the pair (catalog.method_source, via map_source)."""
+    return f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/{map_source(wildcards.dataset, method)[1]}"
+
+
 def get_map(wildcards):
-    return f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/{map_source(wildcards.dataset, wildcards.method)[1]}"
+    return pair_map_file(wildcards, wildcards.method)
 
 
 def pair_mesh_path(wildcards, which):
@@ -296,7 +301,8 @@ def pair_mesh(which):
 
 
 def final_map(wildcards):
-    return f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/{map_source(wildcards.dataset, 'nssm')[1]}"
+    """The pair's final map (method nssm: refine-map's, or distill-map's with the refinement off)."""
+    return pair_map_file(wildcards, "nssm")
 
 
 def neural_surfaces(wildcards):

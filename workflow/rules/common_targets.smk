@@ -44,7 +44,7 @@ def all_our_outputs():
     """Our evaluate artifacts (final map, and the map before refinement where refine-map runs); none for a
     dataset without ground truth (adapter files: `all` exports its maps instead, workflow/rules/export.smk)."""
     return [path for name in run_datasets(config)
-            if adapter(config["datasets"][name]["adapter"]).has_ground_truth
+            if has_ground_truth(name)
             for method in our_methods(name)
             for path in pair_outputs(name, f"evaluate-{method}")]
 
@@ -55,7 +55,7 @@ def all_baseline_outputs():
     return [
         path
         for name in run_datasets(config)
-        if adapter(config["datasets"][name]["adapter"]).has_ground_truth
+        if has_ground_truth(name)
         for method in dataset_baselines(config["datasets"][name]["adapter"], config["baselines"])
         for path in pair_outputs(name, f"evaluate-{method}")
     ]
@@ -94,6 +94,8 @@ def dataset_figures(dataset):
 
 
 # The batch page and the console summary.
+
+REPORT_SCRIPT = REPO / "scripts" / "report_html.py"
 
 
 def write_batch_report(html_path, config_path, cfg=None):

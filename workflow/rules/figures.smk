@@ -11,8 +11,7 @@ rule pair_figures:
         cones=rules.cone_selection.output.artifact,
         cut_a=for_side(rules.cut_slim.output.artifact, "A"),
         cut_b=for_side(rules.cut_slim.output.artifact, "B"),
-        map=lambda wildcards: f"{RES}/{wildcards.dataset}/pairs/{wildcards.src}/{wildcards.tgt}/"
-        + map_source(wildcards.dataset, "nssm")[1],
+        map=final_map,
     output:
         # report(): the PNGs also appear in Snakemake's own report (snakemake --report, README), by pair
         cones_cut_a=report(f"{FIGURES_DIR}/cones_cut_A.png", caption="../report/cones_cut.rst", category="Cones and cut",

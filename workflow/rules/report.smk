@@ -5,7 +5,6 @@
 # the error of each, read from the logs.
 
 REPORT_STEM = f'{RES}/bench/{config["run"].replace(",", "+")}'
-REPORT_SCRIPT = REPO / "scripts" / "report_html.py"
 
 
 rule report:

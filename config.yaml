@@ -29,8 +29,9 @@ datasets:
     root: ../shared/data/shrec07
     pairs: ../shared/data/shrec07/pairs.txt
     overrides:
-      # orientations vary within classes (../shared/data/README.md, "Orientation")
-      intake: {up_axis: auto}
+      # orientations vary within classes (../shared/data/README.md, "Orientation"): each shape is turned to
+      # stand like the shape it is first paired with (bench/results/up_match_shrec07.md)
+      intake: {up_axis: match}
   shrec19:
     adapter: shrec19
     root: ../shared/data/shrec19
@@ -61,6 +62,7 @@ intake:
   split_non_manifold_vertices: true
   fix_orientation: true
   up_axis: "+Y"
+  up_match_samples: 1500
 
 render_views:
   n_yaw: 20

@@ -152,6 +152,36 @@ def adapter(name: str) -> Adapter:
         raise DatasetError(f"unknown dataset adapter '{name}' (known: {', '.join(sorted(ADAPTERS))})") from None
 
 
+def orientation_references(pairs) -> dict[str, str]:
+    """shape -> the shape whose intake it stands like under ``intake.up_axis: match``.
+
+    The pairs form a graph; in each connected group the first shape in list order is the root (no
+    reference: auto), and every other shape follows the shape through which a breadth-first walk from the
+    root (neighbours in list order) first reaches it, so it is compared with a shape it is paired with and
+    every pair's two shapes end up oriented alike through the chain. A shape's reference depends on the
+    whole list, not on ``limit``: a shorter run keeps the same orientations.
+    """
+    neighbours: dict[str, list[str]] = {}
+    for src, tgt in pairs:
+        neighbours.setdefault(src, []).append(tgt)
+        neighbours.setdefault(tgt, []).append(src)
+    references: dict[str, str] = {}
+    seen: set[str] = set()
+    for root in neighbours:  # dicts keep insertion order: first appearance in the list
+        if root in seen:
+            continue
+        seen.add(root)
+        queue = [root]
+        while queue:
+            shape = queue.pop(0)
+            for other in neighbours[shape]:
+                if other not in seen:
+                    seen.add(other)
+                    references[other] = shape
+                    queue.append(other)
+    return references
+
+
 def read_pairs(path, limit: int = 0) -> list[tuple[str, str]]:
     """Read a pair list: one ``src tgt`` per line, separated by tab, spaces or a comma.
 

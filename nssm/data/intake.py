@@ -52,7 +52,9 @@ class IntakeResult:
     report_input: dict = field(default_factory=dict)
     report: dict = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
-    up_axis: str = "+Y"  # the axis rotated onto +Y (auto resolved)
+    up_axis: str = "+Y"  # the axis rotated onto +Y (auto and match resolved)
+    up_axis_rule: str = "configured"  # configured, auto (longest side) or match (best fit to a reference shape)
+    up_axis_scores: dict = field(default_factory=dict)  # match only: signed axis -> best-buddy count
 
     @property
     def C(self) -> float:
@@ -97,11 +99,13 @@ class _Work:
         self.vertex_from_input[valid] = new_index[self.vertex_from_input[valid]]
 
 
-def intake_mesh(V, F, path, params: dict) -> IntakeResult:
+def intake_mesh(V, F, path, params: dict, reference=None) -> IntakeResult:
     """Validate, repair and normalise one mesh.
 
     ``V (n,3) float64``, ``F (m,3) int64`` as read from ``path`` (used in messages only).
-    ``params`` is the resolved ``intake`` config section. Raises :class:`InputMeshError`.
+    ``params`` is the resolved ``intake`` config section. ``reference``: ``(V, F)`` of another
+    shape's intake result, which ``up_axis: match`` orients this one to (without one, match is auto).
+    Raises :class:`InputMeshError`.
     """
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
@@ -156,7 +160,15 @@ def intake_mesh(V, F, path, params: dict) -> IntakeResult:
         )
 
     # Normalise: rotate the given up axis onto +Y, centre the bounding box, longest side 1.
-    up_axis, up_warning = resolve_up_axis(work.V, params["up_axis"], path)
+    configured = params["up_axis"]
+    up_scores: dict = {}
+    if configured == "match" and reference is not None:
+        up_axis, up_scores = match_up_axis(work.V, work.F, *reference, int(params["up_match_samples"]))
+        up_warning, rule = None, "match"
+    else:
+        # match without a reference: the first shape of its group in the pair list, which the others follow
+        rule = "auto" if configured in ("auto", "match") else "configured"
+        up_axis, up_warning = resolve_up_axis(work.V, "auto" if rule == "auto" else configured, path)
     if up_warning:
         log.warning("%s", up_warning)
         warnings.append(up_warning)
@@ -184,7 +196,49 @@ def intake_mesh(V, F, path, params: dict) -> IntakeResult:
         report=report,
         warnings=warnings,
         up_axis=up_axis,
+        up_axis_rule=rule,
+        up_axis_scores=up_scores,
     )
+
+
+# Surface alignment's own criterion and settings (align.surface_*: position 0.5, normal 1.0, 20 yaws) and
+# vit-features' WKS (100 eigenpairs, 64 energies), so that the axis chosen here is the one align scores best.
+_MATCH_N_YAW = 20
+_MATCH_POSITION_WEIGHT = 0.5
+_MATCH_NORMAL_WEIGHT = 1.0
+_MATCH_WKS = (100, 64)
+
+
+def match_up_axis(V, F, reference_V, reference_F, n_samples: int = 1500) -> tuple[str, dict]:
+    """The signed input axis of ``(V, F)`` to rotate onto +Y so that the shape stands like the reference.
+
+    ``reference_*``: an intake result (normalised, +Y up). Each of the six signed axes is scored by
+    surface alignment's count of joint best buddies ([WKS, position, normal], the best of 20 yaws about
+    +Y): a shape lying on its side or upside down relative to the reference keeps its WKS but loses the
+    position and normal terms. On SHREC'07's 15 genus-0 BIM pairs this picks, for every pair, the axis whose
+    tilt against the landmarks' rigid fit is smallest (0.1-30 degrees), where the longest side (auto) is
+    off by 84-180 degrees on 6 pairs (bench/results/up_match_shrec07.md). Returns ``(axis, {axis: count})``.
+    """
+    from nssm.matching.matches import surface_alignment, surface_samples
+    from nssm.views.features import wave_kernel_signature
+
+    def samples(V, F):
+        V = np.asarray(V, np.float64)
+        lo, hi = V.min(0), V.max(0)
+        Vn = (V - 0.5 * (lo + hi)) / float((hi - lo).max())  # intake's scale: longest side 1, any axis order
+        return surface_samples(Vn, F, wave_kernel_signature(Vn, F, *_MATCH_WKS), n_samples)
+
+    ref, own = samples(reference_V, reference_F), samples(V, F)
+    scores = {}
+    for axis, R in _UP_AXES.items():
+        turned = {"points": own["points"] @ R.T, "normals": own["normals"] @ R.T, "descriptor": own["descriptor"]}
+        counts = surface_alignment(ref, turned, _MATCH_N_YAW, _MATCH_POSITION_WEIGHT, _MATCH_NORMAL_WEIGHT, 0)[0]
+        scores[axis] = int(counts.max())
+    best = max(scores, key=lambda a: (scores[a], -list(_UP_AXES).index(a)))
+    ranked = sorted(scores.values(), reverse=True)
+    log.info("up axis %s matches the reference best (best buddies per axis: %s; margin %.2f)", best,
+             ", ".join(f"{a} {c}" for a, c in scores.items()), ranked[0] / max(ranked[1], 1))
+    return best, scores
 
 
 def longest_axis(V: np.ndarray) -> str:

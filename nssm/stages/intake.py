@@ -18,6 +18,8 @@ log = logging.getLogger(__name__)
 
 SPEC = StageSpec(
     id="intake", section="intake", inputs={"mesh": "input mesh file (.off, .obj, .ply, .stl, .mat)"}, outputs={"out": "intake artifact (.h5)"},
+    optional_inputs={"reference": "intake artifact of the shape to stand like (up_axis match; the workflow passes "
+                                  "the shape this one is first paired with, see docs/config.md)"},
     doc=__doc__,
 )
 
@@ -54,7 +56,10 @@ LAYOUTS = (
             ("repairs_json", "list of repairs applied, each {repair, count, detail}"),
             ("report_input_json", "topology report of the file as read"),
             ("report_json", "topology report of the result (closed, one component, genus 0)"),
-            ("up_axis", "the input axis rotated onto +Y (intake.up_axis, with auto resolved to the longest side)"),
+            ("up_axis", "the input axis rotated onto +Y (intake.up_axis, with auto and match resolved)"),
+            ("up_axis_rule", "configured, auto (the longest side) or match (the axis that fits the reference best)"),
+            ("up_axis_reference", "match only: the reference intake artifact ('' otherwise)"),
+            ("up_axis_scores_json", "match only: joint best buddies with the reference for each signed axis"),
         ),
     ),
 )
@@ -69,7 +74,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
     import os
     from pathlib import Path
 
-    from nssm.artifact import file_sha256, write_artifact
+    from nssm.artifact import file_sha256, read_artifact, write_artifact
     from nssm.data.meshio import read_mesh
 
     out, mesh = Path(out), Path(mesh_path)
@@ -78,7 +83,12 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
                              "overwrite it", "give --out another path (the workflow writes "
                              "results/<dataset>/shapes/<shape>/intake.h5)")
     V, F = read_mesh(mesh_path)
-    result = intake_mesh(V, F, mesh_path, params)
+    reference = inputs.get("reference")
+    ref_mesh = None
+    if reference is not None:
+        ref = read_artifact(reference, "intake", fields=["vertices", "faces"])
+        ref_mesh = (ref["vertices"], ref["faces"])
+    result = intake_mesh(V, F, mesh_path, params, reference=ref_mesh)
     write_artifact(
         out,
         "intake",
@@ -92,7 +102,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
             "transform_inverse": np.linalg.inv(result.transform),
         },
         params=params,
-        inputs={"mesh": mesh_path},
+        inputs={"mesh": mesh_path, **({"reference": reference} if reference is not None else {})},
         attrs={
             "source_path": str(mesh_path),
             "source_sha256": file_sha256(mesh_path),
@@ -103,6 +113,9 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
             "report_input_json": json.dumps(result.report_input),
             "report_json": json.dumps(result.report),
             "up_axis": result.up_axis,
+            "up_axis_rule": result.up_axis_rule,
+            "up_axis_reference": str(reference) if reference is not None and result.up_axis_rule == "match" else "",
+            "up_axis_scores_json": json.dumps(result.up_axis_scores),
         },
         code_fingerprint=ctx.fingerprint,
         clock=ctx.clock,

@@ -16,7 +16,7 @@ from nssm import catalog
 from nssm.artifact import damage, file_sha256, remove_stale_temporaries
 from nssm.baselines.bim import bim_maps_path, dataset_baselines, stored_result_baselines
 from nssm.config import run_datasets, stage_params, to_flags, validate_config
-from nssm.data.datasets import adapter, read_pairs
+from nssm.data.datasets import adapter, orientation_references, read_pairs
 from nssm.errors import NssmError
 from nssm.provenance import code_fingerprint
 from nssm.resources import load_table, rule_resources
@@ -217,6 +217,30 @@ def mesh_checksum(wildcards):
     if key not in _MESH_SHA256:
         _MESH_SHA256[key] = file_sha256(path)
     return _MESH_SHA256[key]
+
+
+_ORIENTATION_REFERENCES = {}
+
+
+def orientation_reference(wildcards):
+    """intake.up_axis match: the intake artifact of the shape this one stands like (orientation_references,
+    from the dataset's whole pair list, whatever its limit); nothing for other up axes and for each group's
+    first shape."""
+    dataset = wildcards.dataset
+    if stage_params(config, "intake", dataset)["up_axis"] != "match":
+        return {}
+    if dataset not in _ORIENTATION_REFERENCES:
+        try:
+            pairs = read_pairs(_repo_path(config["datasets"][dataset]["pairs"]))
+        except NssmError as exc:
+            raise WorkflowError(f"dataset '{dataset}': {exc}")
+        _ORIENTATION_REFERENCES[dataset] = orientation_references(pairs)
+    reference = _ORIENTATION_REFERENCES[dataset].get(wildcards.shape)
+    return {"reference": f"{RES}/{dataset}/shapes/{reference}/intake.h5"} if reference else {}
+
+
+def orientation_reference_args(wildcards, input):
+    return f"--reference {input.reference}" if "reference" in input.keys() else ""
 
 
 def shape_file(stage, which):

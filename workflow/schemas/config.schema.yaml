@@ -119,14 +119,26 @@ properties:
         description: Make face orientation consistent and outward (recorded) instead of refusing an inconsistently oriented mesh.
       up_axis:
         type: string
-        enum: ["+Y", "-Y", "+X", "-X", "+Z", "-Z", "auto"]
+        enum: ["+Y", "-Y", "+X", "-X", "+Z", "-Z", "auto", "match"]
         default: "+Y"
         description: >
           The input's up axis; intake rotates it onto +Y (renders and alignment assume upright shapes
           turned about the up axis). auto takes each shape's longest bounding-box side, positive way
-          (right for standing figures; recorded in the intake artifact as up_axis). A configured axis
-          much shorter than the longest side gets a warning in the intake log. The bundled datasets
-          set theirs from the data: faust_r +Y, tosca_noniso +Z, shrec19 and shrec07 auto.
+          (right for standing figures; recorded in the intake artifact as up_axis). match orients
+          shapes of arbitrary orientation to each other: the first shape of each connected group of
+          the pair list takes auto, and every other shape takes the signed axis that fits the shape it
+          is first paired with (its reference, reached from the first one through the pairs) best by
+          align's surface criterion (up_axis_rule, up_axis_reference and the scores per axis are recorded).
+          A configured axis much shorter than the longest side gets a warning in the intake log. The
+          bundled datasets set theirs from the data: faust_r +Y, tosca_noniso +Z, shrec19 auto, shrec07
+          match (its orientations vary within classes: auto tilts 6 of its 15 genus-0 pairs by 84-180
+          degrees, match none by more than 30; bench/results/up_match_shrec07.md).
+      up_match_samples:
+        type: integer
+        minimum: 10
+        default: 1500
+        description: >
+          up_axis match: farthest-point samples of each shape the six axes are scored on (as align.surface_samples).
 
   render_views:
     type: object

@@ -14,7 +14,7 @@ from nssm.data.intake import intake_mesh
 from nssm.stages import intake as intake_stage
 from nssm.data.meshio import write_off
 
-from conftest import cube, icosphere, torus
+from conftest import REPO, cube, icosphere, torus
 
 PARAMS = section_defaults("intake")
 
@@ -23,8 +23,8 @@ def run_intake(mesh, out, params, fingerprint=""):
     return intake_stage.run({"mesh": mesh}, out, params, Context(fingerprint=fingerprint))
 
 
-def intake(V, F, **overrides):
-    return intake_mesh(V, F, "mesh.off", {**PARAMS, **overrides})
+def intake(V, F, reference=None, **overrides):
+    return intake_mesh(V, F, "mesh.off", {**PARAMS, **overrides}, reference=reference)
 
 
 def test_clean_sphere_is_normalised_exactly():
@@ -395,3 +395,57 @@ def test_binary_content_is_never_echoed_in_an_error(tmp_path):
     (tmp_path / "z.off").write_text("PLY\n")
     with pytest.raises(InputMeshError, match="first line is 'PLY'"):  # text is still quoted
         read_mesh(tmp_path / "z.off")
+
+
+def _toy(name):
+    from nssm.data.meshio import read_mesh
+
+    return read_mesh(REPO / "data" / "toy" / f"{name}.off")
+
+
+@pytest.mark.parametrize("up, yaw_deg", [("-Z", 0.0), ("+X", 70.0), ("-Y", 200.0)])
+def test_match_finds_the_axis_a_turned_copy_stands_on(up, yaw_deg):
+    """The other toy creature, laid on an axis and turned about its height: match stands it up like the reference
+    (auto would take its longest side, and the creature is not longest along its height)."""
+    from nssm.data.intake import _UP_AXES
+    from nssm.geometry.rotations import rot_y
+
+    reference = intake(*_toy("creature_A"))
+    V, F = _toy("creature_B")
+    lying = V @ rot_y(yaw_deg).T @ _UP_AXES[up]  # the inverse of intake's rotation of `up` onto +Y, after a yaw
+    r = intake(lying, F, up_axis="match", reference=(reference.vertices, reference.faces))
+    assert r.up_axis == up and r.up_axis_rule == "match"
+    assert set(r.up_axis_scores) == set(_UP_AXES) and r.up_axis_scores[up] == max(r.up_axis_scores.values())
+
+
+def test_match_without_a_reference_is_auto():
+    V, F = icosphere(1)
+    r = intake(V * [1.0, 0.8, 3.0], F, up_axis="match")
+    assert (r.up_axis, r.up_axis_rule, r.up_axis_scores) == ("+Z", "auto", {})
+
+
+def test_orientation_references_walk_each_group_of_the_pair_list_from_its_first_shape():
+    from nssm.data.datasets import orientation_references
+
+    pairs = [("a", "b"), ("c", "d"), ("b", "c"), ("e", "a"), ("x", "y")]
+    # a is first: b and e are its neighbours; c is reached through b, d through c; x starts its own group
+    assert orientation_references(pairs) == {"b": "a", "e": "a", "c": "b", "d": "c", "y": "x"}
+    assert orientation_references([("a", "b")] * 3 + [("b", "a")]) == {"b": "a"}
+
+
+def test_match_is_recorded_in_the_intake_artifact(tmp_path):
+    """Both creatures stand alike in their files; the first, longest along x, is laid on x by auto (the group's
+    first shape), and match lays the second on x too, rather than on its own longest side."""
+    ref_mesh, mesh = tmp_path / "a.off", tmp_path / "b.off"
+    write_off(ref_mesh, *_toy("creature_A"))
+    V, F = _toy("creature_B")
+    write_off(mesh, V * [0.5, 1.0, 1.0], F)  # now longest along y
+    params = {**PARAMS, "up_axis": "match"}
+    intake_stage.run({"mesh": ref_mesh}, tmp_path / "a.h5", params, Context())
+    intake_stage.run({"mesh": mesh, "reference": tmp_path / "a.h5"}, tmp_path / "b.h5", params, Context())
+    art = read_artifact(tmp_path / "b.h5", "intake")
+    assert (art.attrs["up_axis"], art.attrs["up_axis_rule"]) == ("+X", "match")
+    assert art.attrs["up_axis_reference"] == str(tmp_path / "a.h5")
+    assert max(json.loads(art.attrs["up_axis_scores_json"]).items(), key=lambda kv: kv[1])[0] == "+X"
+    first = read_artifact(tmp_path / "a.h5", "intake").attrs
+    assert (first["up_axis"], first["up_axis_rule"], first["up_axis_reference"]) == ("+X", "auto", "")

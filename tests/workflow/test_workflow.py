@@ -107,6 +107,20 @@ def test_neural_surface_brings_the_overfit_stages_into_the_dag(repo):
     assert "overfit" not in jobs
 
 
+def test_up_axis_match_makes_the_first_shape_of_a_pair_the_others_reference(repo):
+    """intake.up_axis match: the toy pair's target reads the source's intake (and only then runs)."""
+    out = snakemake("-n", "-p", *repo, "all", "--config", "intake={up_axis: match}")
+    commands = [line for line in out.stdout.splitlines() if "stages/intake.py" in line]
+    target = [c for c in commands if "creature_B.off" in c]
+    source = [c for c in commands if "creature_A.off" in c]
+    assert len(target) == len(source) == 1
+    assert "--reference " in target[0]
+    assert target[0].split("--reference ")[1].split()[0].endswith("shapes/creature_A/intake.h5")
+    assert "--reference" not in source[0] and "--up-axis match" in source[0]
+    default = snakemake("-n", "-p", *repo, "all")  # the toy's +Y: no reference, no dependency
+    assert "--reference" not in default.stdout
+
+
 def test_bad_config_stops_the_workflow_by_key_name(repo):
     out = snakemake(*repo, "-n", "--config", "cut_slim={slim_iters: 3}", check=False)
     assert out.returncode != 0

@@ -55,6 +55,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dataset", required=True)
     ap.add_argument("--rows", required=True, help="0-based rows of the pair list: 0-16 or 0,3,7")
+    ap.add_argument("--rules", nargs="+", default=["auto", "match"],
+                    help="up_axis values to compare (match last: 'best' is measured on its frames)")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
 
@@ -86,15 +88,16 @@ def main() -> None:
                 results[key] = None
         return results[key]
 
-    rows, tilts = [], {"auto": [], "match": [], "best": []}
+    rules = args.rules
+    rows, tilts = [], {**{rule: [] for rule in rules}, "best": []}
     for row, half, src, tgt in chosen:
-        got = {rule: (intake(src, rule), intake(tgt, rule)) for rule in ("auto", "match")}
+        got = {rule: (intake(src, rule), intake(tgt, rule)) for rule in rules}
         if any(r is None for pair in got.values() for r in pair):
-            rows.append(f"| {row} | {half} | {src} -> {tgt} | refused by intake | | | | |")
+            rows.append(f"| {row} | {half} | {src} -> {tgt} | refused by intake |" + " |" * (len(rules) + 2))
             continue
         x_ids, y_ids = ground_truth_ids(args.dataset, entry["root"], src, tgt)
-        cells = []
-        for rule in ("auto", "match"):
+        cells, ref, scores = [], "-", "-"
+        for rule in rules:
             a, b = got[rule]
             xa, yb = a.vertex_from_input[x_ids], b.vertex_from_input[y_ids]
             keep = (xa >= 0) & (yb >= 0)
@@ -108,8 +111,8 @@ def main() -> None:
                 ref = ", ".join(f"{s} <- {references[s]}" for s in (src, tgt) if s in references) or "-"
                 scores = "; ".join(f"{s}: " + ", ".join(f"{k} {v}" for k, v in r.up_axis_scores.items())
                                    for s, r in ((src, a), (tgt, b)) if r.up_axis_scores) or "-"
-        rows.append(f"| {row} | {half} | {src} -> {tgt} | {ref} | {cells[0]} | {cells[1]} | {tilts['best'][-1]:.1f} "
-                    f"| {scores} |")
+        best = f"{tilts['best'][-1]:.1f}" if "match" in rules else "-"
+        rows.append(f"| {row} | {half} | {src} -> {tgt} | {ref} | {' | '.join(cells)} | {best} | {scores} |")
 
     def summary(rule):
         t = np.array(tilts[rule])
@@ -123,9 +126,10 @@ def main() -> None:
              "cannot undo. best: the smallest tilt any of the target's six signed axes gives with the source's "
              "frame as match left it.", "",
              "| rule | pairs | median tilt | max tilt | pairs tilted > 45 |", "|---|---|---|---|---|",
-             summary("auto"), summary("match"), summary("best"), "",
-             "| row | half | pair | match: shape <- its reference | auto: axes A / B: tilt | match: axes A / B: tilt | "
-             "best | match: best buddies per axis |", "|---|---|---|---|---|---|---|---|", *rows]
+             *[summary(rule) for rule in [*rules, "best"]], "",
+             "| row | half | pair | match: shape <- its reference | "
+             + " | ".join(f"{rule}: axes A / B: tilt" for rule in rules) + " | best | match: best buddies per axis |",
+             "|---|---|---|---|" + "---|" * len(rules) + "---|---|", *rows]
     publish(lines, args.out)
 
 

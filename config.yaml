@@ -102,6 +102,7 @@ cone_selection:
   tau: 0.3
   tau_step: 0.05
   tau_min: 0.05
+  layout_check: true
 
 cut_slim:
   tutte_reweight_iterations: 10

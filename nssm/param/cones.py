@@ -60,6 +60,7 @@ class Cones:
         centre: index (into the K cones) of the cone nearest to the others
             (argmin over cones of the max separation to the others): the centre of the cut.
         n_candidates: number of face pairs on which both matchings agreed.
+        selection: how the candidates were ranked (``select_cones``' layout_check).
     """
 
     vertices_a: np.ndarray
@@ -74,6 +75,7 @@ class Cones:
     tau_requested: float
     centre: int
     n_candidates: int
+    selection: str = "count"  # count, or eccentric where the count-ranked cones failed the layout check
 
     @property
     def tau_lowered(self) -> bool:
@@ -180,6 +182,14 @@ def _greedy(fa, fb, va, vb, geo_a, geo_b, tau, n_cones):
     return accepted, best_rejected, n_coincident
 
 
+def eccentricity(geo: "_Geodesics", V: np.ndarray, n_sources: int = 10) -> np.ndarray:
+    """Per-vertex mean normalised geodesic distance to ``n_sources`` farthest-point samples: large at the tips of
+    protrusions (a hand, the end of a glasses' temple), small in the middle of the body."""
+    from nssm.matching.matches import farthest_point_samples
+
+    return np.mean([geo.from_vertex(int(v)) for v in farthest_point_samples(V, n_sources)], axis=0)
+
+
 def select_cones(
     VA: np.ndarray,
     FA: np.ndarray,
@@ -191,6 +201,7 @@ def select_cones(
     tau: float = 0.3,
     tau_step: float = 0.05,
     tau_min: float = 0.05,
+    layout_check=None,
 ) -> Cones:
     """Select ``n_cones`` corresponding cones on A and B from fuzzy matches.
 
@@ -201,6 +212,11 @@ def select_cones(
         tau: required mean normalised geodesic separation between any two cones; when fewer
             than ``n_cones`` separated candidates exist it is lowered by ``tau_step`` down to
             ``tau_min`` and the final value is recorded in the result.
+        layout_check: ``f(vertices_a, vertices_b, centre) -> None or a reason``: whether the cut through
+            the cones can be laid out (:func:`nssm.param.square.layout_check`). Where the cones ranked by
+            match count fail it, the candidates are ranked by A's :func:`eccentricity` instead (the tips of
+            protrusions first: a cut through them leaves no long protrusion for the Tutte start to crush)
+            and that set is kept if it passes; ``selection`` records which.
     Raises:
         ConeSelectionError: fewer than ``n_cones`` candidate pairs, or no separated set even
             at ``tau_min`` (the message gives the candidate count and best separation).
@@ -226,11 +242,14 @@ def select_cones(
     thresholds = [tau - i * tau_step for i in range(n_steps + 1)]
     if thresholds[-1] > tau_min + 1e-12:
         thresholds.append(tau_min)
-    for t in thresholds:
-        accepted, best_rejected, n_coincident = _greedy(fa, fb, va, vb, geo_a, geo_b, t, n_cones)
-        if len(accepted) == n_cones:
-            break
-    else:
+
+    def separated(order):
+        """The greedy set over the candidates in ``order``, at the highest threshold that gives one."""
+        for t in thresholds:
+            accepted, best_rejected, n_coincident = _greedy(fa[order], fb[order], va[order], vb[order], geo_a, geo_b,
+                                                            t, n_cones)
+            if len(accepted) == n_cones:
+                return order[np.asarray(accepted, dtype=np.int64)], t
         coincide = (
             f"; {n_coincident} candidate(s) coincide with an accepted cone (same vertex)" if n_coincident else ""
         )
@@ -239,23 +258,42 @@ def select_cones(
             f"greedy accepted {len(accepted)}, best separation reached by a rejected candidate "
             f"{best_rejected:.4f} (normalised geodesic){coincide}"
         )
+
+    def centred(idx):
+        sel_a, sel_b = va[idx], vb[idx]
+        # separation of cones i < j measured from the earlier-accepted one as source: exactly the
+        # number the greedy test compared with tau (heat distances are only nearly symmetric)
+        sep_a, sep_b = np.zeros((n_cones, n_cones)), np.zeros((n_cones, n_cones))
+        for i in range(n_cones):
+            for j in range(i + 1, n_cones):
+                sep_a[i, j] = sep_a[j, i] = geo_a.from_vertex(sel_a[i])[sel_a[j]]
+                sep_b[i, j] = sep_b[j, i] = geo_b.from_vertex(sel_b[i])[sel_b[j]]
+        sep = 0.5 * (sep_a + sep_b)
+        return sel_a, sel_b, sep_a, sep_b, sep, int(np.argmin(sep.max(axis=1)))
+
+    idx, t = separated(np.arange(len(fa)))
+    sel_a, sel_b, sep_a, sep_b, sep, centre = centred(idx)
+    selection = "count"
+    if layout_check is not None:
+        reason = layout_check(sel_a, sel_b, centre)
+        if reason:
+            log.warning("the cones ranked by match count cannot be laid out (%s): ranking by eccentricity on A", reason)
+            ecc = eccentricity(geo_a, VA)[va]
+            e_idx, e_t = separated(np.lexsort((-counts, -ecc)))
+            e_sel = centred(e_idx)
+            e_reason = layout_check(e_sel[0], e_sel[1], e_sel[5])
+            if e_reason:
+                log.warning("the eccentric cones cannot be laid out either (%s): keeping the ranked ones", e_reason)
+                selection = f"count (layout check failed: {reason}; eccentric cones too: {e_reason})"
+            else:
+                idx, t = e_idx, e_t
+                sel_a, sel_b, sep_a, sep_b, sep, centre = e_sel
+                selection = f"eccentric (the count-ranked cones failed the layout check: {reason})"
     if t < tau:
         log.warning("cone separation threshold lowered from %.3f to %.3f", tau, t)
-
-    idx = np.asarray(accepted, dtype=np.int64)
-    sel_a, sel_b = va[idx], vb[idx]
-    # separation of cones i < j measured from the earlier-accepted one as source: exactly the
-    # number the greedy test compared with tau (heat distances are only nearly symmetric)
-    sep_a, sep_b = np.zeros((n_cones, n_cones)), np.zeros((n_cones, n_cones))
-    for i in range(n_cones):
-        for j in range(i + 1, n_cones):
-            sep_a[i, j] = sep_a[j, i] = geo_a.from_vertex(sel_a[i])[sel_a[j]]
-            sep_b[i, j] = sep_b[j, i] = geo_b.from_vertex(sel_b[i])[sel_b[j]]
-    sep = 0.5 * (sep_a + sep_b)
     # defensive: distinct faces are guaranteed by the matching, distinct vertices by _greedy
     if len(np.unique(sel_a)) < n_cones or len(np.unique(sel_b)) < n_cones:
         raise ConeSelectionError(f"selected cones coincide: vertices on A {sel_a}, on B {sel_b}")
-    centre = int(np.argmin(sep.max(axis=1)))
 
     def frozen(a):
         a = np.ascontiguousarray(a)
@@ -275,4 +313,5 @@ def select_cones(
         tau_requested=float(tau),
         centre=centre,
         n_candidates=int(len(fa)),
+        selection=selection,
     )

@@ -253,6 +253,20 @@ def _run_slim(V, F, uv0, b, bc, max_iters, rel_tol, window, soft_p):
     return uv, energies
 
 
+def _scaled_disk(cut: SquareCut):
+    """The cut mesh scaled to the square's area, and its boundary conditions: ``(scale, V, F, b, bc)``."""
+    scale = float(np.sqrt(SQUARE_AREA / float(face_areas(cut.V, cut.F).sum())))
+    b, bc = _boundary_conditions(cut)
+    return scale, cut.V * scale, np.asarray(cut.F, np.int64), b, bc
+
+
+def tutte_start_flips(cut: SquareCut, tutte_reweight_iterations: int = 10) -> int:
+    """Flipped or degenerate triangles of :func:`parameterise`'s Tutte start for ``cut`` (0: it can go on to SLIM)."""
+    _, V, F, b, bc = _scaled_disk(cut)
+    uv = tutte_embedding(F, len(V), b, bc, V=V, reweight_iterations=tutte_reweight_iterations)
+    return int((signed_areas(uv, F) <= 0).sum())
+
+
 def parameterise(
     cut: SquareCut,
     max_iters: int = 150,
@@ -281,11 +295,7 @@ def parameterise(
         ParameterisationError: even the Tutte embedding has flipped triangles, or the
             boundary / twin checks fail.
     """
-    area = float(face_areas(cut.V, cut.F).sum())
-    scale = float(np.sqrt(SQUARE_AREA / area))
-    V = cut.V * scale
-    F = np.asarray(cut.F, np.int64)
-    b, bc = _boundary_conditions(cut)
+    scale, V, F, b, bc = _scaled_disk(cut)
 
     t0 = time.perf_counter()
     uv_tutte = tutte_embedding(F, len(V), b, bc, V=V, reweight_iterations=tutte_reweight_iterations)

@@ -9,7 +9,7 @@ import logging
 import numpy as np
 
 from nssm.param.cut import CutError, cut_to_square
-from nssm.param.slim import ParameterisationError, parameterise
+from nssm.param.slim import ParameterisationError, parameterise, tutte_start_flips
 
 log = logging.getLogger(__name__)
 
@@ -35,6 +35,17 @@ def square_layout(V, F, cones, centre: int, *, slim_max_iterations: int, slim_re
         "twin_angle": np.asarray(cut.twin_angle, dtype=np.float64),
     }
     return arrays, float(param.scale), param.report.as_dict()
+
+
+def layout_check(V, F, cones, centre: int, tutte_reweight_iterations: int = 10):
+    """None if the shortest-path cut through ``cones`` can be started by Tutte (flip-free, what cut-slim needs before
+    SLIM), else the reason. Cut-slim tries the matched cut on side B first and falls back to this one."""
+    try:
+        cut = cut_to_square(V, F, cones, centre)
+    except CutError as e:
+        return f"cut: {e}"
+    flips = tutte_start_flips(cut, tutte_reweight_iterations)
+    return f"{flips} flipped or degenerate triangles in the Tutte start" if flips else None
 
 
 def slim_kwargs(params: dict) -> dict:

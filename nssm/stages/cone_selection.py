@@ -44,6 +44,8 @@ LAYOUTS = (
             ("tau_requested", "configured threshold"),
             ("tau_lowered", "whether tau had to be lowered"),
             ("n_candidates", "agreed candidate pairs"),
+            ("selection", "count (ranked by match count), eccentric (by eccentricity on A, where the count-ranked cones "
+                          "failed cone_selection.layout_check: the reason follows), or off (no check)"),
         ),
     ),
 )
@@ -54,13 +56,20 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
     intake_a, intake_b, matches_path = inputs["intake_a"], inputs["intake_b"], inputs["matches"]
     from nssm.artifact import read_artifact, write_artifact
     from nssm.param.cones import select_cones
+    from nssm.param.square import layout_check
 
     a = read_artifact(intake_a, "intake", fields=["vertices", "faces"])
     b = read_artifact(intake_b, "intake", fields=["vertices", "faces"])
     m = read_artifact(matches_path, "lift-matches", fields=["src_face", "tgt_face"])
+
+    def both_laid_out(cones_a, cones_b, centre):
+        reasons = [f"{side}: {why}" for side, mesh, cones in (("A", a, cones_a), ("B", b, cones_b))
+                   if (why := layout_check(mesh["vertices"], mesh["faces"], cones, centre))]
+        return "; ".join(reasons) or None
+
     cones = select_cones(a["vertices"], a["faces"], b["vertices"], b["faces"], m["src_face"], m["tgt_face"],
                          n_cones=params["n_cones"], tau=params["tau"], tau_step=params["tau_step"],
-                         tau_min=params["tau_min"])
+                         tau_min=params["tau_min"], layout_check=both_laid_out if params["layout_check"] else None)
     arrays = {
         "vertices_a": np.asarray(cones.vertices_a, dtype=np.int64),
         "vertices_b": np.asarray(cones.vertices_b, dtype=np.int64),
@@ -74,7 +83,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
     write_artifact(out, "cone-selection", arrays, params=params,
                    inputs={"intake_a": intake_a, "intake_b": intake_b, "matches": matches_path},
                    attrs={"centre": int(cones.centre), "tau": float(cones.tau), "tau_requested": float(cones.tau_requested),
-                          "tau_lowered": bool(cones.tau_lowered), "n_candidates": int(cones.n_candidates)},
+                          "tau_lowered": bool(cones.tau_lowered), "n_candidates": int(cones.n_candidates),
+                          "selection": cones.selection if params["layout_check"] else "off"},
                    code_fingerprint=ctx.fingerprint, clock=ctx.clock)
     if cones.tau_lowered:
         log.warning("tau lowered from %.3g to %.3g to find 3 separated cones", cones.tau_requested, cones.tau)

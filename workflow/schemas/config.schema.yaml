@@ -129,10 +129,13 @@ properties:
           the pair list takes auto, and every other shape takes the signed axis that fits the shape it
           is first paired with (its reference, reached from the first one through the pairs) best by
           align's surface criterion (up_axis_rule, up_axis_reference and the scores per axis are recorded).
-          A configured axis much shorter than the longest side gets a warning in the intake log. The
-          bundled datasets set theirs from the data: faust_r +Y, tosca_noniso +Z, shrec19 auto, shrec07
-          match (its orientations vary within classes: auto tilts 6 of its 15 genus-0 pairs by 84-180
-          degrees, match none by more than 30; bench/results/up_match_shrec07.md).
+          A shape whose reference is refused by intake is not run either (its intake needs the
+          reference's). A configured axis much shorter than the longest side gets a warning in the
+          intake log. The bundled datasets set theirs from the data (bench/results/up_match_*.md, tilt
+          of the ground truth's rigid fit): faust_r +Y; shrec07 match (orientations vary within
+          classes: auto tilts 6 of the 15 genus-0 pairs by 84-180 degrees, match none by more than 30);
+          shrec19 auto (match picks the same axes on all 26 pairs); tosca_noniso +Z (match chains
+          through gorillas, cats and humans that WKS does not relate: 62 of 95 pairs tilted, +Z 19).
       up_match_samples:
         type: integer
         minimum: 10
@@ -330,6 +333,16 @@ properties:
         exclusiveMinimum: 0
         default: 0.05
         description: Lowest tau tried before giving up.
+      layout_check:
+        type: boolean
+        default: true
+        description: >
+          Check that both shapes' shortest-path cuts through the chosen cones give a flip-free Tutte start
+          (what cut-slim needs; 10 stretch reweightings, cut_slim's default). Where the cones ranked by
+          match count fail, the candidates are ranked by eccentricity on A instead (tips of protrusions
+          first), and the artifact's `selection` says so. SHREC'07 45 -> 44 (glasses): every well
+          separated triple among the 15 best-counted candidates crushes A's temples; the eccentric one
+          passes on both shapes. About one Tutte solve per shape (1-3 s on 10k faces) when the check passes.
 
   cut_slim:
     type: object

@@ -8,12 +8,12 @@ from conftest import REPO
 
 
 def _copy_package(tmp_path, monkeypatch):
-    """A copy of the package and two stage scripts whose files the tests can edit."""
+    """A copy of the package and three stage scripts whose files the tests can edit."""
     pkg = tmp_path / "nssm"
     shutil.copytree(REPO / "nssm", pkg, ignore=shutil.ignore_patterns("__pycache__"))
     stages = tmp_path / "stages"
     stages.mkdir()
-    for stage in ("align", "intake"):
+    for stage in ("align", "intake", "cone-selection"):
         shutil.copy(REPO / "stages" / f"{stage}.py", stages / f"{stage}.py")
     monkeypatch.setattr(provenance, "PACKAGE_DIR", pkg)
     provenance._cached_fingerprint.cache_clear()
@@ -22,7 +22,7 @@ def _copy_package(tmp_path, monkeypatch):
 
 def _fingerprints(stages):
     provenance._cached_fingerprint.cache_clear()
-    return {s: provenance.code_fingerprint(stages / f"{s}.py") for s in ("align", "intake")}
+    return {s: provenance.code_fingerprint(stages / f"{s}.py") for s in ("align", "intake", "cone-selection")}
 
 
 def test_a_layout_edit_reruns_only_its_stage(tmp_path, monkeypatch):
@@ -47,20 +47,20 @@ def test_shared_layout_code_and_imported_modules_rerun_every_importer(tmp_path, 
     shared.write_text(shared.read_text() + "\n\nSHARED_CONSTANT = 1\n")
     after = _fingerprints(stages)
     assert after["align"] != before["align"] and after["intake"] != before["intake"]
-    matching = pkg / "matching" / "matches.py"
-    matching.write_text(matching.read_text() + "\n# edited\n")
+    cones = pkg / "param" / "cones.py"  # cone-selection's, not intake's
+    cones.write_text(cones.read_text() + "\n# edited\n")
     final = _fingerprints(stages)
-    assert final["align"] != after["align"] and final["intake"] == after["intake"]
+    assert final["cone-selection"] != after["cone-selection"] and final["intake"] == after["intake"]
 
 
 def test_an_import_added_to_a_module_is_followed(tmp_path, monkeypatch):
     # the parsed imports are cached per file (mtime, size): an edit must still be seen
     pkg, stages = _copy_package(tmp_path, monkeypatch)
-    matching = pkg / "matching" / "matches.py"
-    assert matching not in provenance.dependency_files(stages / "intake.py")
+    cones = pkg / "param" / "cones.py"
+    assert cones not in provenance.dependency_files(stages / "intake.py")
     before = _fingerprints(stages)
     intake = pkg / "data" / "intake.py"
-    intake.write_text(intake.read_text() + "\n\ndef _later():\n    from nssm.matching import matches  # noqa\n")
-    assert matching in provenance.dependency_files(stages / "intake.py")
+    intake.write_text(intake.read_text() + "\n\ndef _later():\n    from nssm.param import cones  # noqa\n")
+    assert cones in provenance.dependency_files(stages / "intake.py")
     after = _fingerprints(stages)
     assert after["intake"] != before["intake"] and after["align"] == before["align"]

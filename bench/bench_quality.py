@@ -45,6 +45,33 @@ def _seconds(tsv: Path) -> float:
         return math.nan
 
 
+# SHREC'07 ships BIM's own per-landmark errors (not its maps): tabulated beside ours as a method of its own
+STORED_BIM = "bim_stored"
+
+
+def stored_bim_row(dataset: str, src: str, tgt: str) -> dict:
+    """BIM's stored result file of a SHREC'07 pair: Acc from its Stats block, Acc_sym from StatsWithFlip."""
+    from nssm.data.groundtruth import bim_benchmark_errors
+    from nssm.errors import NssmError
+
+    path = REPO.parent / "shared" / "data" / dataset / "bim" / f"BenchResult_BlendedMap_{src}_to_{tgt}.txt"
+    try:
+        got = bim_benchmark_errors(path)
+    except (NssmError, OSError) as exc:
+        return {"error": f"{path.name}: {exc}"}
+    return {"acc": got["average"], "acc_sym": got["average_flip"], "bij": math.nan, "inv": math.nan}
+
+
+def same_pairs(rows, ours: str, other: str) -> str:
+    """Both methods' mean and median Acc on the pairs where both have a result."""
+    both = [r for r in rows if "error" not in r[ours] and "error" not in r[other]]
+    if not both:
+        return ""
+    a, b = np.array([r[ours]["acc"] for r in both]), np.array([r[other]["acc"] for r in both])
+    return (f"On the {len(both)} pairs where both have a result: {ours} {_f(a.mean())} mean / {_f(float(np.median(a)))} "
+            f"median, {other} {_f(b.mean())} / {_f(float(np.median(b)))}; {ours} better on {int((a < b).sum())}.")
+
+
 def pair_row(results: Path, dataset: str, src: str, tgt: str, methods) -> dict:
     from nssm.artifact import read_artifact
     from nssm.errors import NssmError
@@ -53,6 +80,9 @@ def pair_row(results: Path, dataset: str, src: str, tgt: str, methods) -> dict:
     bench = results / dataset / "benchmarks" / "pairs" / src / tgt
     row = {"pair": f"{src} -> {tgt}"}
     for m in methods:
+        if m == STORED_BIM:
+            row[m] = stored_bim_row(dataset, src, tgt)
+            continue
         try:
             a = read_artifact(pair / f"evaluate-{m}.h5", "evaluate", fields=["errors"])
             row[m] = {k: float(a.attrs[k]) for k in ("acc", "acc_sym", "bij", "inv")}
@@ -94,7 +124,7 @@ def half_table(rows, methods) -> list[str]:
         s = _f(float(np.nanmean([r[secs] for r in rows if "error" not in r[m]])), 0) if secs else ""
         lines.append(
             f"| {m} | {len(ok)}/{len(rows)} | {_f(acc.mean())} | {_f(float(np.median(acc)))} | {_f(float(np.nanmean(sym)))} "
-            f"| {swaps} | {_f(float(np.nanmean([v['bij'] for v in ok])))} | {_f(float(np.mean([v['inv'] for v in ok])))} "
+            f"| {swaps} | {_f(float(np.nanmean([v['bij'] for v in ok])))} | {_f(float(np.nanmean([v['inv'] for v in ok])))} "
             f"| {'-' if m not in SEAMLESS else _f(float(np.nanmean([v.get('inv2d', math.nan) for v in ok])), 4)} "
             f"| {'-' if m not in SEAMLESS else _f(float(np.nanmax(flips)), 0)} | {s} |")
     return lines
@@ -122,9 +152,11 @@ def main():
 
     cfg, entry, chosen = dev_rows(args.dataset, args.rows)
     pairs_path = entry["pairs"]
+    if args.dataset == "shrec07" and STORED_BIM not in args.methods:
+        args.methods.append(STORED_BIM)
     if not args.no_run:
         targets = [str(args.results / args.dataset / "pairs" / s / t / f"evaluate-{m}.h5")
-                   for _, _, s, t in chosen for m in args.methods]
+                   for _, _, s, t in chosen for m in args.methods if m != STORED_BIM]
         subprocess.run([sys.executable, "-m", "snakemake", "--cores", "2", "--keep-going", "--config",
                         f"run={args.dataset}", f"results={args.results}", "--", *targets], cwd=REPO, check=False)
     table = []
@@ -143,7 +175,10 @@ def main():
         if rows_h:
             lines += [f"## {half} half ({'parameters chosen here' if half == 'tune' else 'held out from tuning'})", ""]
             lines += half_table(rows_h, args.methods) + [""]
-    lines += ["## all rows", ""] + half_table(table, args.methods) + ["", "## per pair", ""]
+    lines += ["## all rows", ""] + half_table(table, args.methods) + [""]
+    if STORED_BIM in args.methods:
+        lines += [same_pairs(table, "nssm", STORED_BIM), ""]
+    lines += ["## per pair", ""]
     lines += per_pair_table(table, args.methods)
     failures = [f"- row {r['row']} {r['pair']} ({m}): {r[m]['error']}" for r in table for m in args.methods if "error" in r[m]]
     if failures:

@@ -49,17 +49,16 @@ def _seconds(tsv: Path) -> float:
 STORED_BIM = "bim_stored"
 
 
-def stored_bim_row(dataset: str, src: str, tgt: str) -> dict:
-    """BIM's stored result file of a SHREC'07 pair: Acc from its Stats block, Acc_sym from StatsWithFlip."""
-    from nssm.data.groundtruth import bim_benchmark_errors
+def stored_bim_row(reader, src: str, tgt: str) -> dict:
+    """The report's reader of BIM's stored result (nssm.report.collect.stored_readers): Acc from its Stats block,
+    Acc_sym from StatsWithFlip (the better of the direct and the whole-map flipped ground truth)."""
     from nssm.errors import NssmError
 
-    path = REPO.parent / "shared" / "data" / dataset / "bim" / f"BenchResult_BlendedMap_{src}_to_{tgt}.txt"
     try:
-        got = bim_benchmark_errors(path)
+        got = reader(src, tgt)
     except (NssmError, OSError) as exc:
-        return {"error": f"{path.name}: {exc}"}
-    return {"acc": got["average"], "acc_sym": got["average_flip"], "bij": math.nan, "inv": math.nan}
+        return {"error": str(exc).split(" -- ")[0]}
+    return {"acc": got["acc"], "acc_sym": got["acc_flip"], "bij": math.nan, "inv": math.nan}
 
 
 def same_pairs(rows, ours: str, other: str) -> str:
@@ -72,7 +71,7 @@ def same_pairs(rows, ours: str, other: str) -> str:
             f"median, {other} {_f(b.mean())} / {_f(float(np.median(b)))}; {ours} better on {int((a < b).sum())}.")
 
 
-def pair_row(results: Path, dataset: str, src: str, tgt: str, methods) -> dict:
+def pair_row(results: Path, dataset: str, src: str, tgt: str, methods, stored=None) -> dict:
     from nssm.artifact import read_artifact
     from nssm.errors import NssmError
 
@@ -81,7 +80,7 @@ def pair_row(results: Path, dataset: str, src: str, tgt: str, methods) -> dict:
     row = {"pair": f"{src} -> {tgt}"}
     for m in methods:
         if m == STORED_BIM:
-            row[m] = stored_bim_row(dataset, src, tgt)
+            row[m] = stored_bim_row(stored["bim"], src, tgt)
             continue
         try:
             a = read_artifact(pair / f"evaluate-{m}.h5", "evaluate", fields=["errors"])
@@ -152,7 +151,10 @@ def main():
 
     cfg, entry, chosen = dev_rows(args.dataset, args.rows)
     pairs_path = entry["pairs"]
-    if args.dataset == "shrec07" and STORED_BIM not in args.methods:
+    from nssm.report.collect import stored_readers
+
+    stored = stored_readers(entry["adapter"], entry["root"], ["bim"])
+    if "bim" in stored and STORED_BIM not in args.methods:
         args.methods.append(STORED_BIM)
     if not args.no_run:
         targets = [str(args.results / args.dataset / "pairs" / s / t / f"evaluate-{m}.h5")
@@ -161,7 +163,7 @@ def main():
                         f"run={args.dataset}", f"results={args.results}", "--", *targets], cwd=REPO, check=False)
     table = []
     for i, half, s, t in chosen:
-        r = pair_row(args.results, args.dataset, s, t, args.methods)
+        r = pair_row(args.results, args.dataset, s, t, args.methods, stored)
         r.update(row=i, half=half)
         table.append(r)
     lines = [f"# Map quality: {args.dataset}, rows {args.rows} of {pairs_path.name}", "",

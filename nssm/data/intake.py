@@ -201,14 +201,6 @@ def intake_mesh(V, F, path, params: dict, reference=None) -> IntakeResult:
     )
 
 
-# Surface alignment's own criterion and settings (align.surface_*: position 0.5, normal 1.0, 20 yaws) and
-# vit-features' WKS (100 eigenpairs, 64 energies), so that the axis chosen here is the one align scores best.
-_MATCH_N_YAW = 20
-_MATCH_POSITION_WEIGHT = 0.5
-_MATCH_NORMAL_WEIGHT = 1.0
-_MATCH_WKS = (100, 64)
-
-
 def match_up_axis(V, F, reference_V, reference_F, n_samples: int = 1500) -> tuple[str, dict]:
     """The signed input axis of ``(V, F)`` to rotate onto +Y so that the shape stands like the reference.
 
@@ -219,20 +211,27 @@ def match_up_axis(V, F, reference_V, reference_F, n_samples: int = 1500) -> tupl
     tilt against the landmarks' rigid fit is smallest (0.1-30 degrees), where the longest side (auto) is
     off by 84-180 degrees on 6 pairs (bench/results/up_match_shrec07.md). Returns ``(axis, {axis: count})``.
     """
+    from nssm.config import section_defaults
     from nssm.matching.matches import surface_alignment, surface_samples
     from nssm.views.features import wave_kernel_signature
+
+    # align's surface criterion and vit-features' WKS at their defaults (read from the schema, so they cannot
+    # drift apart): the axis chosen here is the one align would score best
+    align, vit, views = section_defaults("align"), section_defaults("vit_features"), section_defaults("render_views")
 
     def samples(V, F):
         V = np.asarray(V, np.float64)
         lo, hi = V.min(0), V.max(0)
-        Vn = (V - 0.5 * (lo + hi)) / float((hi - lo).max())  # intake's scale: longest side 1, any axis order
-        return surface_samples(Vn, F, wave_kernel_signature(Vn, F, *_MATCH_WKS), n_samples)
+        Vn = (V - 0.5 * (lo + hi)) / float((hi - lo).max())  # intake's normalisation, for any axis order
+        wks = wave_kernel_signature(Vn, F, vit["embedded_n_eigenpairs"], vit["embedded_n_descriptors"])
+        return surface_samples(Vn, F, wks, n_samples)
 
     ref, own = samples(reference_V, reference_F), samples(V, F)
     scores = {}
     for axis, R in _UP_AXES.items():
         turned = {"points": own["points"] @ R.T, "normals": own["normals"] @ R.T, "descriptor": own["descriptor"]}
-        counts = surface_alignment(ref, turned, _MATCH_N_YAW, _MATCH_POSITION_WEIGHT, _MATCH_NORMAL_WEIGHT, 0)[0]
+        counts = surface_alignment(ref, turned, views["n_yaw"], align["surface_position_weight"],
+                                   align["surface_normal_weight"], 0)[0]
         scores[axis] = int(counts.max())
     best = max(scores, key=lambda a: (scores[a], -list(_UP_AXES).index(a)))
     ranked = sorted(scores.values(), reverse=True)

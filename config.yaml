@@ -85,6 +85,15 @@ vit_features:
   embedded_n_descriptors: 64
   embedded_normal_weight: 0.5
   embedded_position_weight: 1.0
+  landmarks: auto         # body landmarks by MediaPipe's pose model where it is installed (make setup), else off
+  landmark_model_path: models/pose_landmark_full.tflite
+  landmark_max_roll_deg: 18
+  landmark_min_score: 0.5
+  landmark_min_median_score: 0.9
+  landmark_min_visibility: 0.5
+  landmark_agree_radius: 0.1
+  landmark_min_confidence: 0.5
+  landmark_sigma: 0.15
 
 align:
   enabled: true
@@ -93,9 +102,11 @@ align:
   surface_normal_weight: 1.0
   surface_samples: 1500
   surface_refine_candidates: 3
+  surface_landmark_weight: 1.0
 
 lift_matches:
   foreground_only: true
+  landmark_weight: 1.0
 
 cone_selection:
   n_cones: 3
@@ -159,6 +170,7 @@ refine_map:
   enabled: true
   start: guided
   guide_weight: 1.0
+  landmark_weight: 1.0
   k_init: 20
   k_final: 100
   step: 4

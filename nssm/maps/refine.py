@@ -51,13 +51,15 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class RefineParams:
     """``start``: ``guided`` or ``our_map`` (module docstring); ``guide_weight``: scale of the guiding
-    descriptors against WKS's (each column has unit L2 norm before it); ``k_init``: eigenfunctions of the functional map read off our map; ``k_final``: after ZoomOut
+    descriptors against WKS's (each column has unit L2 norm before it); ``landmark_weight``: the same for the
+    body landmarks' proximity fields (``guided`` only; where the pair shares landmarks); ``k_init``: eigenfunctions of the functional map read off our map; ``k_final``: after ZoomOut
     (``step`` per iteration); ``max_inv_increase``: largest allowed rise of the 3D inversion fraction
     over our map's; ``max_displacement``: largest allowed mean distance (sqrt(area) of B) between a
     vertex's image under our map and under the refined one."""
 
     start: str = "guided"
     guide_weight: float = 1.0
+    landmark_weight: float = 1.0
     k_init: int = 20
     k_final: int = 100
     step: int = 4
@@ -104,9 +106,14 @@ def zoomout_from_map(mesh_src, mesh_tgt, pullback: sp.csr_matrix, params: Refine
     return np.asarray(p2p, np.int64)
 
 
-def guided_zoomout(V_src, F_src, V_tgt, F_tgt, pullback: sp.csr_matrix, params: RefineParams) -> np.ndarray:
+def guided_zoomout(V_src, F_src, V_tgt, F_tgt, pullback: sp.csr_matrix, params: RefineParams,
+                   landmarks: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """The ``guided`` start: pyFM's README fit with our map's image coordinates as extra descriptors, then
-    its ZoomOut; returns the vertex map src -> tgt ``(n_src,) int64``."""
+    its ZoomOut; returns the vertex map src -> tgt ``(n_src,) int64``.
+
+    ``landmarks = (on src (n_src,c), on tgt (n_tgt,c))``: the body landmarks' proximity fields shared by the two
+    shapes (vit-features' ``vertex_landmark`` columns), added as ``c`` descriptor pairs more, scaled by
+    ``params.landmark_weight``: functions that correspond by meaning, not by isometry."""
     from pyFM.functional import FunctionalMapping
     from pyFM.mesh import TriMesh
 
@@ -125,6 +132,11 @@ def guided_zoomout(V_src, F_src, V_tgt, F_tgt, pullback: sp.csr_matrix, params: 
     fm.add_descriptors(coords, pullback @ coords)  # unit L2 norm per column, as WKS's
     fm.descr1[:, -3:] *= params.guide_weight
     fm.descr2[:, -3:] *= params.guide_weight
+    if landmarks is not None and landmarks[0].shape[1] and params.landmark_weight > 0:
+        c = landmarks[0].shape[1]
+        fm.add_descriptors(np.asarray(landmarks[1], np.float64), np.asarray(landmarks[0], np.float64))
+        fm.descr1[:, -c:] *= params.landmark_weight
+        fm.descr2[:, -c:] *= params.landmark_weight
     fm.fit(**fit, verbose=False)
     refined = fm.zoomout_refine(**zoom, verbose=False)
     return np.asarray(fm.get_p2p(FM=refined), np.int64)
@@ -147,11 +159,12 @@ def accept_refinement(inv_old: float, inv_new: float, displacement: float, param
     return True, "accepted"
 
 
-def refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams = RefineParams()) -> dict:
+def refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams = RefineParams(),
+                      landmarks: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
     """Refine both directions of our map (see the module docstring).
 
     ``map_ab = (face (n_A,) int64, bary (n_A,3))`` on B's faces, ``map_ba`` on A's. Returns a dict:
-    ``vertex_ab (n_A,) int64`` / ``vertex_ba (n_B,)``: the refined vertex maps (our map's nearest
+    ``landmarks = (on A (n_A,c), on B (n_B,c))``: see :func:`guided_zoomout`. ``vertex_ab (n_A,) int64`` / ``vertex_ba (n_B,)``: the refined vertex maps (our map's nearest
     vertex where a direction was rejected); ``accepted_ab`` / ``accepted_ba`` bool and
     ``reason_ab`` / ``reason_ba``; ``inv_*_before/after``, ``displacement_*``, ``seconds``.
     """
@@ -161,19 +174,22 @@ def refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams = Ref
     VA, VB = np.asarray(VA, np.float64), np.asarray(VB, np.float64)
     FA, FB = np.asarray(FA, np.int64), np.asarray(FB, np.int64)
     with seeded_default_rng(0):  # scipy's eigsh starts from an unseeded vector otherwise
-        out = _refine_both(VA, FA, VB, FB, map_ab, map_ba, params)
+        out = _refine_both(VA, FA, VB, FB, map_ab, map_ba, params, landmarks)
     out["seconds"] = time.perf_counter() - t0
     return out
 
 
-def _refine_both(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams) -> dict:
+def _refine_both(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams, landmarks=None) -> dict:
     if params.start == "our_map":
         k = max(params.k_final, params.k_init) + params.step
         mesh_a, mesh_b = spectral_mesh(VA, FA, k), spectral_mesh(VB, FB, k)
     out = {}
-    for tag, (Vs, Fs, Vt, Ft, dense) in {
-        "ab": (VA, FA, VB, FB, map_ab),
-        "ba": (VB, FB, VA, FA, map_ba),
+    land_ab = land_ba = None
+    if landmarks is not None:
+        land_ab, land_ba = (landmarks[0], landmarks[1]), (landmarks[1], landmarks[0])
+    for tag, (Vs, Fs, Vt, Ft, dense, land) in {
+        "ab": (VA, FA, VB, FB, map_ab, land_ab),
+        "ba": (VB, FB, VA, FA, map_ba, land_ba),
     }.items():
         dense = (np.asarray(dense[0], np.int64), np.asarray(dense[1], np.float64))
         pull = pullback_matrix(*dense, Ft, len(Vt))
@@ -181,7 +197,7 @@ def _refine_both(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams) -> dict:
             ms, mt = (mesh_a, mesh_b) if tag == "ab" else (mesh_b, mesh_a)
             vmap = zoomout_from_map(ms, mt, pull, params)
         else:
-            vmap = guided_zoomout(Vs, Fs, Vt, Ft, pull, params)
+            vmap = guided_zoomout(Vs, Fs, Vt, Ft, pull, params, land)
         refined = vertex_map_to_dense(vmap, len(Vt), Ft)
         inv_old = inversions(Fs, Vt, Ft, dense).inv
         inv_new = inversions(Fs, Vt, Ft, refined).inv

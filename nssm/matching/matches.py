@@ -189,11 +189,15 @@ def match_view(desc_a: np.ndarray, desc_b: np.ndarray):
 
 
 def lift_matches(mesh_a, mesh_b, views_a: dict, views_b: dict, feats_a: dict, feats_b: dict, shift: int,
-                 foreground_rule: str, saliency_threshold: float, progress: bool = True) -> dict:
+                 foreground_rule: str, saliency_threshold: float, progress: bool = True,
+                 extra_a: np.ndarray | None = None, extra_b: np.ndarray | None = None) -> dict:
     """Fuzzy 3D matches over all view pairs (A view v with B view of yaw ``+shift``, same roll/elevation).
 
     ``mesh_*``: ``(V, F)``; ``views_*``: render-views arrays + attrs; ``feats_*``: vit-features
     arrays. A match needs both patch centres to see their mesh. Returns the lift-matches arrays.
+    ``extra_a/extra_b (v,gh,gw,c)``: descriptor columns appended to every patch's after the foreground is
+    decided (the body landmarks' proximity block, :func:`nssm.views.pose.landmark_block`); with the pca rule
+    (DINOv2 keys, whose length is arbitrary) the keys are scaled to unit length first.
     """
     from tqdm import tqdm
 
@@ -223,6 +227,11 @@ def lift_matches(mesh_a, mesh_b, views_a: dict, views_b: dict, feats_a: dict, fe
                                     threshold=saliency_threshold)
         else:
             fa, fb = feats_a["foreground"][va].ravel(), feats_b["foreground"][vb].ravel()
+        if extra_a is not None:
+            if foreground_rule == "pca":
+                da, db = _unit(da), _unit(db)
+            da = np.hstack([da, extra_a[va].reshape(len(da), -1)])
+            db = np.hstack([db, extra_b[vb].reshape(len(db), -1)])
         ia_all, ib_all = np.flatnonzero(fa), np.flatnonzero(fb)
         if len(ia_all) == 0 or len(ib_all) == 0:
             n_empty += 1

@@ -39,6 +39,8 @@ LAYOUTS = (
             ("backend", "feature backend used"),
             ("method", "views, surface or none (align disabled)"),
             ("yaw_refined_deg", "surface method only: the refined continuous yaw of B relative to A"),
+            ("landmark_columns_json", "surface method only: the body landmarks usable on both shapes whose proximity "
+                                      "was appended to the WKS rows (names; empty when none or surface_landmark_weight 0)"),
         ),
     ),
 )
@@ -55,6 +57,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> int:
         surface_alignment,
         surface_samples,
     )
+    from nssm.views.pose import landmark_block, landmark_names_json, shared_columns
 
     features_a, features_b = inputs["features_a"], inputs["features_b"]
     intake_a, intake_b = inputs.get("intake_a"), inputs.get("intake_b")
@@ -81,13 +84,17 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> int:
         if intake_a is None or intake_b is None:
             raise MatchingError("align method 'surface' needs the intake artifacts of both shapes (--intake-a/--intake-b)")
         samples = []
+        weight = float(params["surface_landmark_weight"])
+        columns = shared_columns(fa, fb) if weight > 0 else np.zeros(0, np.int64)
         for feats, feats_path, intake in ((fa, features_a, intake_a), (fb, features_b, intake_b)):
             mesh = read_artifact(intake, "intake", fields=["vertices", "faces"])
             if len(feats["vertex_descriptor"]) != len(mesh["vertices"]):
                 raise MatchingError(f"{feats_path} has descriptors of {len(feats['vertex_descriptor'])} vertices but "
                                     f"{intake} has {len(mesh['vertices'])}; recompute vit-features from this intake")
-            samples.append(surface_samples(mesh["vertices"], mesh["faces"], feats["vertex_descriptor"],
-                                           int(params["surface_samples"])))
+            descriptor = feats["vertex_descriptor"]
+            if len(columns):
+                descriptor = np.hstack([descriptor, landmark_block(feats["vertex_landmark"], columns, weight)])
+            samples.append(surface_samples(mesh["vertices"], mesh["faces"], descriptor, int(params["surface_samples"])))
         scores, shift, refined = surface_alignment(samples[0], samples[1], n, float(params["surface_position_weight"]),
                                                    float(params["surface_normal_weight"]),
                                                    int(params["surface_refine_candidates"]))
@@ -103,6 +110,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> int:
              "backend": fa["backend"], "method": method}
     if refined is not None:
         attrs["yaw_refined_deg"] = float(refined)
+    if method == "surface":
+        attrs["landmark_columns_json"] = landmark_names_json(columns)
     write_artifact(out, "align", {"scores": scores.astype(np.float64)}, params=params, inputs=inputs,
                    attrs=attrs, code_fingerprint=ctx.fingerprint, clock=ctx.clock)
     log.info("%s: shift %d of %d (B is A rotated by %.1f deg about +Y%s), score margin %.3f", method, shift, n, yaw_b,

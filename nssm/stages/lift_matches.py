@@ -45,6 +45,8 @@ LAYOUTS = (
             ("n_views_without_foreground", "views skipped because one side had no foreground"),
             ("matches_per_view", "mean matches per view"),
             ("backend", "feature backend of both shapes"),
+            ("landmark_columns_json", "the body landmarks usable on both shapes whose proximity was appended to the "
+                                      "descriptors (names; empty with landmarks off or landmark_weight 0)"),
         ),
     ),
 )
@@ -52,6 +54,7 @@ LAYOUTS = (
 
 def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     from nssm.matching.matches import MatchingError, lift_matches, read_features, read_views
+    from nssm.views.pose import landmark_block, landmark_names_json, shared_columns
     views_a, views_b, features_a, features_b = (inputs[k] for k in ("views_a", "views_b", "features_a", "features_b"))
     intake_a, intake_b, align_path = inputs["intake_a"], inputs["intake_b"], inputs["align"]
     saliency_threshold = ctx.options["saliency_threshold"]
@@ -67,8 +70,13 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         fa["foreground"] = np.ones_like(fa["foreground"])
         fb["foreground"] = np.ones_like(fb["foreground"])
         rule = "coverage"
+    columns = shared_columns(fa, fb) if params["landmark_weight"] > 0 else np.zeros(0, np.int64)
+    extra_a = extra_b = None
+    if len(columns):
+        extra_a = landmark_block(fa["patch_landmark"], columns, params["landmark_weight"])
+        extra_b = landmark_block(fb["patch_landmark"], columns, params["landmark_weight"])
     result = lift_matches((ma["vertices"], ma["faces"]), (mb["vertices"], mb["faces"]), va, vb, fa, fb,
-                          int(align.attrs["shift"]), rule, saliency_threshold)
+                          int(align.attrs["shift"]), rule, saliency_threshold, extra_a=extra_a, extra_b=extra_b)
     n = len(result["src_face"])
     if n == 0:
         raise MatchingError(f"{align_path}: zero matches survived lifting over {len(va['yaw_index'])} views "
@@ -80,9 +88,9 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
                 "intake_a": intake_a, "intake_b": intake_b, "align": align_path},
         attrs={"shift": int(align.attrs["shift"]), "n_views": len(va["yaw_index"]),
                "n_views_without_foreground": int(n_empty), "matches_per_view": n / len(va["yaw_index"]),
-               "backend": fa["backend"]},
+               "backend": fa["backend"], "landmark_columns_json": landmark_names_json(columns)},
         code_fingerprint=ctx.fingerprint, clock=ctx.clock,
     )
-    log.info("%d fuzzy matches (%.0f per view, %.0f%% mutual)", n, n / len(va["yaw_index"]),
-             100 * result["mutual"].mean())
+    log.info("%d fuzzy matches (%.0f per view, %.0f%% mutual); %d body landmarks shared", n, n / len(va["yaw_index"]),
+             100 * result["mutual"].mean(), len(columns))
     return result

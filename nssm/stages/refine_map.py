@@ -23,7 +23,9 @@ log = logging.getLogger(__name__)
 
 SPEC = StageSpec(
     id="refine-map", section="refine_map", inputs={"intake_a": "intake artifact of A", "intake_b": "intake artifact of B", "cut_a": "cut-slim artifact of A", "cut_b": "cut-slim artifact of B", "distill": "distill-map artifact of the pair"}, outputs={"out": "refine-map artifact (.h5)"},
-    optional_inputs={"surface_b": "overfit-fB artifact (needed when distill-map ran with surface: neural)"},
+    optional_inputs={"surface_b": "overfit-fB artifact (needed when distill-map ran with surface: neural)",
+                     "features_a": "vit-features artifact of A (its body landmarks guide ZoomOut)",
+                     "features_b": "vit-features artifact of B"},
     doc=__doc__,
 )
 
@@ -63,6 +65,8 @@ LAYOUTS = (
             ("train_seconds", "seconds of its training loop (0 when not refined)"),
             ("n_refined_matches", "matches it was distilled from"),
             ("zoomout_seconds", "seconds of the spectral part"),
+            ("landmark_columns_json", "the body landmarks shared by A and B whose proximity fields guided ZoomOut "
+                                      "(names; empty without the vit-features inputs or shared landmarks)"),
             ("h_config_json", "MapNet configuration, to rebuild h from h_weights"),
             *UNTANGLE_ATTRS,
         ),
@@ -89,6 +93,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         stored_map_net,
     )
     from nssm.maps.refine import refine_dense_maps, vertex_matches
+    from nssm.views.pose import landmark_names_json
 
     intake_a_path, intake_b_path, cut_a_path, cut_b_path = (inputs[k] for k in ("intake_a", "intake_b", "cut_a", "cut_b"))
     distill_path, surface_b_path = inputs["distill"], inputs.get("surface_b")
@@ -100,15 +105,18 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     VA, FA, VB, FB = a["vertices"], a["faces"], b["vertices"], b["faces"]
     map_ab = (d["map_ab_face"], d["map_ab_bary"])
     map_ba = (d["map_ba_face"], d["map_ba_bary"])
-    ref = refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, refine_params(params))
+    landmarks, columns = shared_landmark_fields(inputs.get("features_a"), inputs.get("features_b"), len(VA), len(VB))
+    ref = refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, refine_params(params), landmarks)
     refined = bool(ref["accepted_ab"] or ref["accepted_ba"])
     arrays = {"zoomout_vertex_ab": ref["vertex_ab"], "zoomout_vertex_ba": ref["vertex_ba"]}
     attrs = {k: ref[k] for k in ("accepted_ab", "accepted_ba", "reason_ab", "reason_ba", "inv_ab_before",
                                  "inv_ab_after", "inv_ba_before", "inv_ba_after", "displacement_ab",
                                  "displacement_ba")}
     attrs["zoomout_seconds"] = float(ref["seconds"])
+    attrs["landmark_columns_json"] = landmark_names_json(columns)
+    features = {k: inputs[k] for k in ("features_a", "features_b") if inputs.get(k)}
     inputs = {"intake_a": intake_a_path, "intake_b": intake_b_path, "cut_a": cut_a_path, "cut_b": cut_b_path,
-              "distill": distill_path, **({"surface_b": surface_b_path} if surface_b_path else {})}
+              "distill": distill_path, **({"surface_b": surface_b_path} if surface_b_path else {}), **features}
     relaid, relayout_reason = False, "nothing refined"
     if refined:
         cut_a, art_a = read_cut_side(cut_a_path)
@@ -215,6 +223,25 @@ def relayout_b(VA, FA, VB, FB, art_a, art_b, ref: dict, matches: dict):
     log.info("refine-map: B laid out again with cones %s (were %s)%s, %d flipped", cones.tolist(),
              art_b.attrs["cones"], how, report["n_flipped"])
     return side, cones, f"B laid out again with cones {cones.tolist()}{how} ({report['n_flipped']} flipped)"
+
+
+def shared_landmark_fields(features_a, features_b, n_a: int, n_b: int):
+    """``((on A, on B) or None, columns)``: the vertex_landmark columns both vit-features artifacts may compare."""
+    from nssm.artifact import read_artifact
+    from nssm.views.pose import shared_columns
+
+    if not features_a or not features_b:
+        return None, np.zeros(0, np.int64)
+    fields = ["landmark_usable", "vertex_landmark"]
+    fa, fb = (read_artifact(p, "vit-features", fields=fields) for p in (features_a, features_b))
+    columns = shared_columns(fa, fb)
+    if not len(columns):
+        return None, columns
+    for feats, path, n in ((fa, features_a, n_a), (fb, features_b, n_b)):
+        if len(feats["vertex_landmark"]) != n:
+            raise ValueError(f"{path} has landmark fields of {len(feats['vertex_landmark'])} vertices, the intake "
+                             f"{n}; recompute vit-features from this intake")
+    return (fa["vertex_landmark"][:, columns], fb["vertex_landmark"][:, columns]), columns
 
 
 def refine_params(params: dict):

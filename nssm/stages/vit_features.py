@@ -38,6 +38,18 @@ LAYOUTS = (
             Field("saliency", "float32", ("v", "gh", "gw"), "CLS-attention saliency in [0,1] (embedded: coverage)"),
             Field("vertex_descriptor", "float32", ("n", "e"),
                   "per-vertex WKS, unit rows (both backends; what align's surface method compares)"),
+            Field("landmark_face", "int64", ("K",),
+                  "face of each body landmark of `nssm.views.pose.USED` (-1: not found, or landmarks off)"),
+            Field("landmark_bary", "float64", ("K", 3), "its barycentric coordinates (NaN where not found)"),
+            Field("landmark_confidence", "float64", ("K",),
+                  "weighted share of the landmark's lifts within landmark_agree_radius of it (0: not found)"),
+            Field("landmark_lifts", "int64", ("K",), "views in which the model saw the landmark"),
+            Field("landmark_usable", "bool", ("K",),
+                  "confidence >= landmark_min_confidence: the landmarks a pair may compare (where both shapes have them)"),
+            Field("vertex_landmark", "float32", ("n", "K"),
+                  "Gaussian of each vertex's geodesic distance to each usable landmark (0 for the others)"),
+            Field("patch_landmark", "float16", ("v", "gh", "gw", "K"),
+                  "vertex_landmark at each patch (mean over the patch's pixels that see the mesh)"),
         ),
         attrs=(
             ("backend", "embedded or dinov2 (what `auto` chose)"),
@@ -47,9 +59,43 @@ LAYOUTS = (
             ("grid_w", "patch grid columns"),
             ("n_yaw", "yaws of the render grid"),
             ("n_roll", "rolls of the render grid"),
+            ("landmarks", "pose (MediaPipe's pose landmark model ran) or off (what `auto` chose)"),
+            ("landmark_model_sha256", "sha256 of the pose landmark model file (empty when off)"),
+            ("landmark_views", "near-upright views the pose model ran on"),
+            ("landmark_views_posed", "of those, views whose pose score reached landmark_min_score"),
+            ("landmark_median_score", "median pose score over those views (below landmark_min_median_score: no landmark usable)"),
         ),
     ),
 )
+
+
+def landmark_features(V, F, views: dict, params: dict, threads: int, root) -> dict:
+    """The shape's body landmarks and their proximity fields (:mod:`nssm.views.pose`), or empty ones with
+    ``vit_features.landmarks: off`` (and with ``auto`` where the model or its runtime is missing)."""
+    from nssm.views.features import patch_vertex_field
+    from nssm.views.pose import USED, PoseLandmarker, landmark_proximity, resolve_landmarks, shape_landmarks
+
+    rule, model_path = resolve_landmarks(params, root)
+    K, n = len(USED), len(V)
+    gh, gw = (int(views["resolution"]) // int(params["patch_size"]),) * 2
+    if rule == "off":
+        return {"rule": rule, "sha256": "", "n_views": 0, "n_views_posed": 0, "median_score": 0.0, "face": np.full(K, -1, np.int64),
+                "bary": np.full((K, 3), np.nan), "confidence": np.zeros(K), "n_lifts": np.zeros(K, np.int64),
+                "usable": np.zeros(K, bool),
+                "vertex": np.zeros((n, K), np.float32), "patch": np.zeros((len(views["face_id"]), gh, gw, K), np.float32)}
+    landmarker = PoseLandmarker(model_path, threads=threads)
+    found = shape_landmarks(V, F, views, landmarker, params)
+    person = found["median_score"] >= params["landmark_min_median_score"]
+    usable = (found["confidence"] >= params["landmark_min_confidence"]) & person
+    if not person:
+        log.info("landmarks: median pose score %.2f < %.2f over %d views: not a person, no landmark used",
+                 found["median_score"], params["landmark_min_median_score"], found["n_views"])
+    vertex = landmark_proximity(V, F, np.where(usable, found["face"], -1), found["bary"], params["landmark_sigma"])
+    patch = patch_vertex_field(V, F, views, vertex, int(params["patch_size"]))
+    return {"rule": rule, "sha256": landmarker.sha256, "n_views": found["n_views"],
+            "n_views_posed": found["n_views_posed"], "median_score": found["median_score"], "face": found["face"], "bary": found["bary"],
+            "confidence": found["confidence"], "n_lifts": found["n_lifts"], "usable": usable, "vertex": vertex,
+            "patch": patch}
 
 
 def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
@@ -70,7 +116,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     views_art = read_artifact(views_path, "render-views")
     mesh = read_artifact(intake_path, "intake", fields=["vertices", "faces"])
     views = dict(views_art.arrays)
-    for key in ("resolution", "yfov_deg", "camera_distance", "n_yaw", "n_roll"):
+    for key in ("resolution", "yfov_deg", "camera_distance", "n_yaw", "n_roll"):  # rgb too: the pose model reads it
         views[key] = views_art.attrs[key]
     backend = resolve_backend(params, root)
     a_views = align_views(views["yaw_index"], views["roll_index"], int(views["n_yaw"]), int(views["n_roll"]))
@@ -91,6 +137,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         # the surface alignment method compares per-vertex WKS whatever the view backend
         feats["vertex_descriptor"] = wave_kernel_signature(mesh["vertices"], mesh["faces"], params["embedded_n_eigenpairs"],
                                                          params["embedded_n_descriptors"]).astype(np.float32)
+    lm = landmark_features(mesh["vertices"], mesh["faces"], views, params, threads, root)
     empty = np.flatnonzero(~feats["foreground"].any(axis=(1, 2)))
     if len(empty):
         log.warning("%s: %d of %d views have no foreground patch (first: view %d)", views_path, len(empty),
@@ -107,14 +154,24 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
             "foreground": feats["foreground"],
             "saliency": feats["saliency"].astype(np.float32),
             "vertex_descriptor": feats["vertex_descriptor"],
+            "landmark_face": lm["face"],
+            "landmark_bary": lm["bary"],
+            "landmark_confidence": lm["confidence"],
+            "landmark_lifts": lm["n_lifts"],
+            "landmark_usable": lm["usable"],
+            "vertex_landmark": lm["vertex"],
+            "patch_landmark": lm["patch"].astype(np.float16),
         },
         params=params,
         inputs={"views": views_path, "intake": intake_path},
         attrs={"backend": backend, "foreground_rule": rule, "patch_size": int(params["patch_size"]),
-               "grid_h": int(gh), "grid_w": int(gw), "n_yaw": int(views["n_yaw"]), "n_roll": int(views["n_roll"])},
+               "grid_h": int(gh), "grid_w": int(gw), "n_yaw": int(views["n_yaw"]), "n_roll": int(views["n_roll"]),
+               "landmarks": lm["rule"], "landmark_model_sha256": lm["sha256"], "landmark_views": lm["n_views"],
+               "landmark_views_posed": lm["n_views_posed"], "landmark_median_score": lm["median_score"]},
         code_fingerprint=ctx.fingerprint,
         clock=ctx.clock,
     )
-    log.info("%s: backend %s, %d views, %dx%d patches, descriptor %d", views_path, backend,
-             len(feats["foreground"]), gh, gw, feats["match"].shape[-1])
+    log.info("%s: backend %s, %d views, %dx%d patches, descriptor %d; landmarks %s (%d of %d landmarks with "
+             "enough confidence)", views_path, backend, len(feats["foreground"]), gh, gw, feats["match"].shape[-1],
+             lm["rule"], int(lm["usable"].sum()), len(lm["usable"]))
     return {"backend": backend}

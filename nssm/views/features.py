@@ -167,6 +167,30 @@ def embedded_features(V, F, views: dict, params: dict, progress: bool = True) ->
             "vertex_descriptor": wks.astype(np.float32)}
 
 
+def patch_vertex_field(V, F, views: dict, field: np.ndarray, patch_size: int) -> np.ndarray:
+    """``(v, gh, gw, c) float32``: a per-vertex ``field (n, c)`` at every patch of every view, averaged over the
+    patch centre and four sub-sample pixels that see the mesh (as the embedded descriptor is); 0 on background."""
+    from nssm.views.render import lift_pixels
+
+    resolution = int(views["resolution"])
+    gh, gw = patch_grid(resolution, patch_size)
+    F = np.asarray(F, dtype=np.int64)
+    field = np.asarray(field, dtype=np.float32)
+    centres = patch_centres(resolution, patch_size)
+    offsets = np.array([[0.0, 0.0], [-0.25, -0.25], [0.25, -0.25], [-0.25, 0.25], [0.25, 0.25]]) * patch_size
+    samples = (centres[:, None, :] + offsets[None]).reshape(-1, 2)
+    out = np.zeros((len(views["face_id"]), gh * gw, field.shape[1]), dtype=np.float32)
+    for v in range(len(views["face_id"])):
+        face, bary = lift_pixels(V, F, views["rotation"][v], views["face_id"][v], samples, resolution,
+                                 views["yfov_deg"], views["camera_distance"])
+        face, bary = face.reshape(gh * gw, 5), np.nan_to_num(bary.reshape(gh * gw, 5, 3))
+        hit = face >= 0
+        weights = np.where(hit[..., None], bary, 0.0)
+        values = np.einsum("psk,pskc->pc", weights, field[F[np.where(hit, face, 0)]])
+        out[v] = values / np.maximum(hit.sum(1, keepdims=True), 1)
+    return out.reshape(len(views["face_id"]), gh, gw, field.shape[1])
+
+
 # ------------------------------------------------------------------------------------ dinov2
 
 

@@ -380,7 +380,8 @@ def test_vit_features_align_and_lift_through_the_dinov2_backend(exported, tmp_pa
               {"enabled": True}, Context())
     pair = {role: tmp_path / f"{kind}_{side}.h5" for kind, r in (("views", "views"), ("feats", "features"), ("intake", "intake"))
             for side, role in (("a", f"{r}_a"), ("b", f"{r}_b"))}
-    result = lift_matches.run({**pair, "align": tmp_path / "align.h5"}, tmp_path / "matches.h5", {"foreground_only": True},
+    result = lift_matches.run({**pair, "align": tmp_path / "align.h5"}, tmp_path / "matches.h5",
+                              {**section_defaults("lift_matches"), "foreground_only": True},
                               Context(options={"saliency_threshold": 0.05}))
     matches = read_artifact(tmp_path / "matches.h5", "lift-matches")
     assert len(matches["src_face"]) == len(result["src_face"]) > 0

@@ -60,6 +60,8 @@ rule refine_map:
         cut_a=for_side(rules.cut_slim.output.artifact, "A"),
         cut_b=for_side(rules.cut_slim.output.artifact, "B"),
         distill=rules.distill_map.output.artifact,
+        features_a=shape_file("vit-features", "src"),
+        features_b=shape_file("vit-features", "tgt"),
     output:
         artifact=f"{PAIR_DIR}/refine-map.h5",
     params:
@@ -77,5 +79,6 @@ rule refine_map:
     shell:
         stage_shell(
             "--intake-a {input.intake_a} --intake-b {input.intake_b} --cut-a {input.cut_a} "
-            "--cut-b {input.cut_b} --distill {input.distill} {params.surface_args}"
+            "--cut-b {input.cut_b} --distill {input.distill} --features-a {input.features_a} "
+            "--features-b {input.features_b} {params.surface_args}"
         )

@@ -251,6 +251,61 @@ properties:
         minimum: 0
         default: 1.0
         description: Weight of the silhouette-relative image position in the embedded descriptor.
+      landmarks:
+        type: string
+        enum: [auto, pose, "off"]
+        default: auto
+        description: >-
+          Body landmarks from the rendered views by MediaPipe's pose landmark model (nssm.views.pose; both backends):
+          shoulders, elbows, wrists, hips, knees, ankles, feet and face, left told from right. pose: required (a clear
+          error without the model), off: none, auto: pose when landmark_model_path exists and ai-edge-litert is
+          installed (make setup fetches both), else off with a warning.
+      landmark_model_path:
+        type: string
+        default: models/pose_landmark_full.tflite
+        description: BlazePose's landmark model, extracted by scripts/fetch_pose_model.py from PyPI's mediapipe wheel; relative to the workflow folder.
+      landmark_max_roll_deg:
+        type: number
+        minimum: 0
+        default: 18
+        description: The pose model runs on the yaw x roll grid's views whose roll is within this of upright (it is trained on upright people).
+      landmark_min_score:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 0.5
+        description: A view counts when the model's pose presence score is at least this.
+      landmark_min_median_score:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 0.9
+        description: >-
+          The shape counts as a person, and its landmarks may be used, when the median pose score over the views run is at
+          least this (0.97-1.0 on FAUST's and TOSCA's humans and gorillas, at most 0.74 on the SHREC'07 classes and toy
+          creatures tried; nssm.views.pose.shape_landmarks).
+      landmark_min_visibility:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 0.5
+        description: A landmark is lifted from a view only where the model calls it visible with at least this probability (an occluded one would land on the wrong surface).
+      landmark_agree_radius:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.1
+        description: Radius (sqrt(area) units) within which a landmark's lifts agree with their medoid; the agreeing weight share is its confidence.
+      landmark_min_confidence:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 0.5
+        description: Landmarks below this confidence are not used (recorded as landmark_usable false).
+      landmark_sigma:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.15
+        description: Width (sqrt(area) units) of the Gaussian of the geodesic distance to a landmark that the proximity descriptor holds.
 
   align:
     type: object
@@ -295,6 +350,13 @@ properties:
         minimum: 0
         default: 3
         description: How many of the best grid shifts are refined to a continuous yaw (0 keeps the best grid shift).
+      surface_landmark_weight:
+        type: number
+        minimum: 0
+        default: 1.0
+        description: >-
+          Weight of the body-landmark proximity block (unit rows, vit-features' vertex_landmark, the landmarks usable on
+          both shapes) appended to the WKS rows in the surface method; 0 (or no shared landmark) leaves WKS alone.
 
   lift_matches:
     type: object
@@ -306,6 +368,13 @@ properties:
         type: boolean
         default: true
         description: Match only foreground patches (the paper's rule).
+      landmark_weight:
+        type: number
+        minimum: 0
+        default: 1.0
+        description: >-
+          Weight of the body-landmark proximity block (unit rows, vit-features' patch_landmark, the landmarks usable on
+          both shapes) appended to every patch descriptor; 0 (or no shared landmark) matches on the backend's descriptors alone.
 
   cone_selection:
     type: object
@@ -664,6 +733,13 @@ properties:
         description: >
           start guided: scale of the three guiding descriptors (each of unit L2 norm, as each of the 50 WKS
           ones); 0 is the zoomout baseline's fit.
+      landmark_weight:
+        type: number
+        minimum: 0
+        default: 1.0
+        description: >
+          start guided: scale of the body landmarks' proximity fields (vit-features' vertex_landmark, the landmarks
+          usable on both shapes; each of unit L2 norm) added as descriptors; 0 (or no shared landmark) leaves them out.
       k_init:
         type: integer
         minimum: 2

@@ -1,0 +1,257 @@
+"""Semantic body landmarks from the rendered views: MediaPipe's pose landmark model (BlazePose GHUM full).
+
+The one visual model whose weights install from a package registry: the ``.tflite`` file ships inside
+PyPI's ``mediapipe==0.10.14`` wheel (Apache 2.0), ``scripts/fetch_pose_model.py`` extracts it at setup and
+Google's ``ai-edge-litert`` runs it (mediapipe itself is not installed: it pins protobuf < 5 and pulls jax).
+It finds shoulders, elbows, wrists, hips, knees, ankles and the face of a person, left told from right,
+and it does so on grey renders of a gorilla as well as of a human (TOSCA's non-isometric pairs).
+
+Per shape (:func:`shape_landmarks`): the model is run on the near-upright views, each cropped to the
+silhouette's bounding square (the crop MediaPipe's own detector would give an upright figure); every
+landmark the model calls visible is lifted to the surface through the face-id buffer, and the landmark is
+the weighted medoid of its lifts over the views (a view that swaps left and right is outvoted). Its
+confidence is the weighted share of lifts within ``agree_radius`` of the medoid.
+
+What the pipeline uses (:func:`landmark_proximity`): per vertex, a Gaussian of the geodesic distance to each
+landmark, a descriptor that says "near the left wrist" on both shapes of a pair however differently they
+are built. lift-matches and align append it to the geometric descriptors, for the landmarks confident on
+both shapes (:func:`shared_columns`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from nssm.errors import NssmError
+
+log = logging.getLogger(__name__)
+
+# BlazePose's 33 landmarks; those used (the eyes and mouth crowd the nose, the pinkies and thumbs the index
+# fingers: they would weigh the head and the hands several times over)
+LANDMARK_NAMES = (
+    "nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye", "right_eye_outer",
+    "left_ear", "right_ear", "mouth_left", "mouth_right", "left_shoulder", "right_shoulder", "left_elbow",
+    "right_elbow", "left_wrist", "right_wrist", "left_pinky", "right_pinky", "left_index", "right_index",
+    "left_thumb", "right_thumb", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle",
+    "right_ankle", "left_heel", "right_heel", "left_foot_index", "right_foot_index",
+)
+USED = (0, 7, 8, 11, 12, 13, 14, 15, 16, 19, 20, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32)
+INPUT_SIZE = 256
+
+
+class PoseError(NssmError):
+    """The pose landmark model cannot be loaded or run."""
+
+
+def _sigmoid(x):
+    return 1.0 / (1.0 + np.exp(-np.asarray(x, np.float64)))
+
+
+def file_sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+class PoseLandmarker:
+    """The landmark model on one image: :meth:`detect` gives BlazePose's 33 landmarks in pixels."""
+
+    def __init__(self, model_path, threads: int = 1):
+        path = Path(model_path)
+        if not path.is_file():
+            raise PoseError(f"{path}: pose landmark model not found; run `python scripts/fetch_pose_model.py` "
+                            "(make setup does), or set vit_features.landmarks: off")
+        try:
+            from ai_edge_litert.interpreter import Interpreter
+        except ImportError as exc:
+            raise PoseError("the pose landmark model needs ai-edge-litert (envs/requirements.txt; make setup "
+                            "installs it), or set vit_features.landmarks: off") from exc
+        self.path, self.sha256 = path, file_sha256(path)
+        self.interpreter = Interpreter(model_path=str(path), num_threads=int(threads))
+        self.interpreter.allocate_tensors()
+        inp = self.interpreter.get_input_details()[0]
+        if tuple(inp["shape"]) != (1, INPUT_SIZE, INPUT_SIZE, 3):
+            raise PoseError(f"{path}: input {tuple(inp['shape'])}, expected (1, {INPUT_SIZE}, {INPUT_SIZE}, 3): "
+                            "not BlazePose's landmark model")
+        self._input = inp["index"]
+        outputs = {tuple(d["shape"]): d["index"] for d in self.interpreter.get_output_details()}
+        if (1, 195) not in outputs or (1, 1) not in outputs:
+            raise PoseError(f"{path}: outputs {sorted(outputs)} lack (1, 195) landmarks and (1, 1) presence")
+        self._landmarks, self._score = outputs[(1, 195)], outputs[(1, 1)]
+
+    def detect(self, rgb: np.ndarray, foreground: np.ndarray, margin: float = 1.25):
+        """``rgb (h,w,3) uint8`` and its ``foreground (h,w) bool`` -> ``(pixels (33,2) x right / y down,
+        visibility (33,), presence (33,), pose score)``, probabilities in [0,1]; None without foreground.
+
+        The crop is the silhouette's bounding square scaled by ``margin``, resampled bilinearly to 256 px."""
+        from PIL import Image
+
+        rows, cols = np.nonzero(foreground)
+        if len(rows) == 0:
+            return None
+        cy, cx = (rows.min() + rows.max() + 1) / 2.0, (cols.min() + cols.max() + 1) / 2.0
+        side = max(rows.max() - rows.min() + 1, cols.max() - cols.min() + 1) * margin
+        x0, y0 = cx - side / 2.0, cy - side / 2.0
+        crop = Image.fromarray(np.ascontiguousarray(rgb)).transform(
+            (INPUT_SIZE, INPUT_SIZE), Image.Transform.EXTENT, (x0, y0, x0 + side, y0 + side), Image.Resampling.BILINEAR)
+        self.interpreter.set_tensor(self._input, (np.asarray(crop, np.float32) / 255.0)[None])
+        self.interpreter.invoke()
+        raw = self.interpreter.get_tensor(self._landmarks).reshape(39, 5)[:33].astype(np.float64)
+        score = float(self.interpreter.get_tensor(self._score).ravel()[0])
+        pixels = raw[:, :2] * (side / INPUT_SIZE) + np.array([x0, y0])
+        return pixels, _sigmoid(raw[:, 3]), _sigmoid(raw[:, 4]), score
+
+
+def _snap_to_foreground(pixel, face_id, radius: int):
+    """The pixel centre nearest ``pixel`` whose face id is set, within ``radius`` pixels (None if none)."""
+    h, w = face_id.shape
+    c, r = int(np.floor(pixel[0])), int(np.floor(pixel[1]))
+    r0, r1, c0, c1 = max(r - radius, 0), min(r + radius + 1, h), max(c - radius, 0), min(c + radius + 1, w)
+    if r0 >= r1 or c0 >= c1:
+        return None
+    rr, cc = np.nonzero(face_id[r0:r1, c0:c1] >= 0)
+    if len(rr) == 0:
+        return None
+    d = (rr + r0 + 0.5 - pixel[1]) ** 2 + (cc + c0 + 0.5 - pixel[0]) ** 2
+    k = int(np.argmin(d))
+    return np.array([cc[k] + c0 + 0.5, rr[k] + r0 + 0.5])
+
+
+def weighted_medoid(points: np.ndarray, weights: np.ndarray) -> int:
+    """Index of the point with the least weighted sum of distances to all points."""
+    d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
+    return int(np.argmin(d @ weights))
+
+
+def shape_landmarks(V, F, views: dict, landmarker: PoseLandmarker, params: dict, progress: bool = True) -> dict:
+    """Body landmarks of one shape from its render-views arrays (see the module docstring).
+
+    ``params``: ``landmark_max_roll_deg`` (views used: the yaw x roll grid's rolls within this of upright),
+    ``landmark_min_score`` (a view counts when the pose score is at least this), ``landmark_min_visibility``,
+    ``landmark_agree_radius`` (in sqrt(area) units). Returns ``face (K,) int64`` (-1 where no view saw it),
+    ``bary (K,3)``, ``xyz (K,3)``, ``confidence (K,)``, ``n_lifts (K,) int64`` for the :data:`USED`
+    landmarks, ``n_views`` / ``n_views_posed`` (views run / with a pose score above the minimum) and
+    ``median_score``, the median pose score over the views run (a person: 0.97-1.0 on FAUST and TOSCA's humans
+    and gorillas; 0.0-0.74 on SHREC'07's glasses, airplane, hand, plier, bird, teddy, fish and armadillo and on
+    the toy creatures, whose single views can still score high).
+    """
+    from tqdm import tqdm
+
+    from nssm.geometry.triangles import face_areas
+    from nssm.views.render import lift_pixels
+
+    V, F = np.asarray(V, np.float64), np.asarray(F, np.int64)
+    n_roll = int(views["n_roll"])
+    rolls = -90.0 + 180.0 * np.arange(n_roll) / n_roll
+    roll_index = np.asarray(views["roll_index"])
+    upright = np.flatnonzero((roll_index >= 0)
+                             & (np.abs(rolls[np.clip(roll_index, 0, n_roll - 1)]) <= params["landmark_max_roll_deg"]))
+    sqrt_area = float(np.sqrt(face_areas(V, F).sum()))
+    resolution = int(views["resolution"])
+    lifts = [[] for _ in USED]  # per landmark: (face, bary, xyz, weight)
+    n_posed, scores = 0, []
+    for v in tqdm(upright, desc="pose landmarks", unit="view", disable=not progress):
+        face_id = np.asarray(views["face_id"][v])
+        found = landmarker.detect(views["rgb"][v], face_id >= 0)
+        scores.append(0.0 if found is None else found[3])
+        if found is None or found[3] < params["landmark_min_score"]:
+            continue
+        n_posed += 1
+        pixels, visibility, presence, _ = found
+        for slot, k in enumerate(USED):
+            weight = float(visibility[k] * presence[k])
+            if visibility[k] < params["landmark_min_visibility"]:
+                continue
+            snapped = _snap_to_foreground(pixels[k], face_id, radius=max(2, resolution // 64))
+            if snapped is None:
+                continue
+            face, bary = lift_pixels(V, F, views["rotation"][v], face_id, snapped[None], resolution,
+                                     views["yfov_deg"], views["camera_distance"])
+            if face[0] < 0:
+                continue
+            xyz = np.einsum("j,jd->d", bary[0], V[F[face[0]]])
+            lifts[slot].append((int(face[0]), bary[0], xyz, weight))
+    K = len(USED)
+    out = {"face": np.full(K, -1, np.int64), "bary": np.full((K, 3), np.nan), "xyz": np.full((K, 3), np.nan),
+           "confidence": np.zeros(K), "n_lifts": np.zeros(K, np.int64)}
+    for slot, samples in enumerate(lifts):
+        if not samples:
+            continue
+        xyz = np.array([s[2] for s in samples])
+        w = np.array([s[3] for s in samples])
+        m = weighted_medoid(xyz, w)
+        near = np.linalg.norm(xyz - xyz[m], axis=1) <= params["landmark_agree_radius"] * sqrt_area
+        out["face"][slot], out["bary"][slot], out["xyz"][slot] = samples[m][0], samples[m][1], xyz[m]
+        out["confidence"][slot] = float(w[near].sum() / w.sum()) * min(1.0, len(samples) / 3.0)
+        out["n_lifts"][slot] = len(samples)
+    out["n_views"], out["n_views_posed"] = int(len(upright)), int(n_posed)
+    out["median_score"] = float(np.median(scores)) if scores else 0.0
+    return out
+
+
+def landmark_proximity(V, F, face: np.ndarray, bary: np.ndarray, sigma: float) -> np.ndarray:
+    """``(n, K) float32``: ``exp(-d^2 / (2 (sigma sqrt(area))^2))`` of each vertex's geodesic distance d to
+    each landmark (heat method, potpourri3d; from the landmark's nearest corner); 0 for landmarks not found."""
+    import potpourri3d as pp3d
+
+    from nssm.geometry.triangles import face_areas
+
+    V, F = np.asarray(V, np.float64), np.asarray(F, np.int64)
+    out = np.zeros((len(V), len(face)), np.float32)
+    if not (face >= 0).any():
+        return out
+    scale = sigma * float(np.sqrt(face_areas(V, F).sum()))
+    solver = pp3d.MeshHeatMethodDistanceSolver(V, F)
+    for k in np.flatnonzero(face >= 0):
+        source = int(F[face[k], int(np.argmax(bary[k]))])
+        d = solver.compute_distance(source)
+        out[:, k] = np.exp(-0.5 * (d / scale) ** 2)
+    return out
+
+
+def landmark_block(proximity: np.ndarray, columns: np.ndarray, weight: float) -> np.ndarray:
+    """``weight`` times the rows of ``proximity[..., columns]`` scaled to unit length (zero rows stay zero)."""
+    block = np.asarray(proximity, np.float32)[..., columns]
+    norm = np.linalg.norm(block, axis=-1, keepdims=True)
+    return (weight * block / np.maximum(norm, 1e-6)).astype(np.float32)
+
+
+def resolve_landmarks(params: dict, root=None) -> tuple[str, Path]:
+    """``(pose | off, model path)`` of ``vit_features.landmarks``: ``auto`` is pose when the model file exists
+    and ai-edge-litert imports, else off (logged: the maps then rest on geometry alone); ``pose`` insists."""
+    rule = params["landmarks"]
+    path = Path(params["landmark_model_path"])
+    if root is not None and not path.is_absolute():
+        path = Path(root) / path
+    if rule != "auto":
+        return rule, path
+    import importlib.util
+
+    if not path.is_file():
+        log.warning("landmarks auto -> off: %s not found (python scripts/fetch_pose_model.py fetches it)", path)
+        return "off", path
+    if importlib.util.find_spec("ai_edge_litert") is None:
+        log.warning("landmarks auto -> off: ai-edge-litert is not installed (envs/requirements.txt)")
+        return "off", path
+    log.info("landmarks auto -> pose (%s)", path)
+    return "pose", path
+
+
+def shared_columns(feats_a: dict, feats_b: dict) -> np.ndarray:
+    """The landmark columns two vit-features artifacts may compare: usable on both (none where either
+    artifact has no landmarks)."""
+    if "landmark_usable" not in feats_a or "landmark_usable" not in feats_b:
+        return np.zeros(0, np.int64)
+    return np.flatnonzero(np.asarray(feats_a["landmark_usable"], bool) & np.asarray(feats_b["landmark_usable"], bool))
+
+
+def landmark_names_json(columns) -> str:
+    import json
+
+    return json.dumps([LANDMARK_NAMES[USED[int(c)]] for c in columns])

@@ -1,0 +1,132 @@
+"""Body landmarks (nssm.views.pose): the geometry around the pose model, and the model itself on FAUST humans."""
+
+import numpy as np
+import pytest
+
+from nssm.config import section_defaults
+from nssm.views.pose import (
+    LANDMARK_NAMES,
+    USED,
+    landmark_block,
+    landmark_names_json,
+    landmark_proximity,
+    resolve_landmarks,
+    shared_columns,
+    weighted_medoid,
+    _snap_to_foreground,
+)
+
+from conftest import REPO
+
+FEATURES = section_defaults("vit_features")
+MODEL = REPO / FEATURES["landmark_model_path"]
+
+
+def test_the_medoid_follows_the_weighted_majority():
+    points = np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [5, 0, 0], [5.1, 0, 0]], float)
+    assert weighted_medoid(points, np.ones(5)) in (0, 1, 2)  # a view that swapped left and right is outvoted
+    assert weighted_medoid(points, np.array([1, 1, 1, 10, 10.0])) in (3, 4)
+
+
+def test_a_landmark_off_the_silhouette_snaps_to_the_nearest_covered_pixel():
+    face_id = -np.ones((10, 10), int)
+    face_id[5, 7] = 3
+    assert np.allclose(_snap_to_foreground(np.array([5.2, 5.5]), face_id, 3), [7.5, 5.5])
+    assert _snap_to_foreground(np.array([0.5, 0.5]), face_id, 2) is None
+
+
+def test_proximity_is_a_gaussian_of_the_geodesic_distance():
+    """On the unit sphere the distance to a pole is the polar angle: the field must give it back."""
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=4)
+    V, F = np.asarray(sphere.vertices), np.asarray(sphere.faces, np.int64)
+    top = int(np.argmax(V[:, 1]))
+    face = int(np.flatnonzero((F == top).any(1))[0])
+    bary = (F[face] == top).astype(float)
+    sigma = 0.15
+    field = landmark_proximity(V, F, np.array([face, -1]), np.array([bary, [np.nan] * 3]), sigma)
+    assert field.shape == (len(V), 2) and np.all(field[:, 1] == 0)  # a landmark not found contributes nothing
+    assert field[top, 0] == pytest.approx(1.0, abs=1e-3)
+    scale = sigma * np.sqrt(sphere.area)
+    angle = np.arccos(np.clip(V[:, 1] / np.linalg.norm(V, axis=1), -1, 1))
+    band = (angle > 0.3) & (angle < 1.6)  # beyond, the Gaussian is below float32's resolution of a distance
+    recovered = scale * np.sqrt(-2 * np.log(field[band, 0]))
+    assert np.abs(recovered - angle[band]).max() < 0.05
+
+
+def test_blocks_are_unit_rows_of_the_shared_columns():
+    prox = np.array([[3.0, 4.0, 9.0], [0.0, 0.0, 1.0]], np.float32)
+    block = landmark_block(prox, np.array([0, 1]), 2.0)
+    assert np.allclose(block, [[1.2, 1.6], [0.0, 0.0]])  # a vertex far from every landmark stays 0
+    a = {"landmark_usable": np.array([True, True, False])}
+    b = {"landmark_usable": np.array([False, True, True])}
+    assert shared_columns(a, b).tolist() == [1]
+    assert shared_columns(a, {}).tolist() == []  # an artifact from before landmarks: none shared
+    assert landmark_names_json([0, 3]) == f'["{LANDMARK_NAMES[USED[0]]}", "{LANDMARK_NAMES[USED[3]]}"]'
+
+
+def test_auto_turns_landmarks_off_without_the_model(tmp_path):
+    params = {**FEATURES, "landmarks": "auto", "landmark_model_path": str(tmp_path / "none.tflite")}
+    assert resolve_landmarks(params)[0] == "off"
+    assert resolve_landmarks({**params, "landmarks": "off"})[0] == "off"
+    assert resolve_landmarks({**params, "landmarks": "pose"})[0] == "pose"  # pose insists (and fails loudly later)
+
+
+def test_pose_without_the_model_says_how_to_get_it(tmp_path):
+    from nssm.views.pose import PoseError, PoseLandmarker
+
+    with pytest.raises(PoseError, match="fetch_pose_model"):
+        PoseLandmarker(tmp_path / "none.tflite")
+
+
+@pytest.fixture(scope="module")
+def faust_landmarks(shared_data):
+    """Landmarks of two FAUST scans in different poses (intake, upright renders, the model), and their GT."""
+    pytest.importorskip("ai_edge_litert")
+    if not MODEL.is_file():
+        pytest.skip(f"{MODEL} not found (python scripts/fetch_pose_model.py)")
+    from nssm.data.groundtruth import faust_r_gt
+    from nssm.data.intake import intake_mesh
+    from nssm.data.meshio import read_mesh
+    from nssm.views.pose import PoseLandmarker, shape_landmarks
+    from nssm.views.render import render_views
+
+    root = shared_data / "faust_r"
+    render = {**section_defaults("render_views"), "n_yaw": 10}
+    model = PoseLandmarker(MODEL)
+    out = {}
+    for name in ("tr_reg_000", "tr_reg_001"):
+        V0, F0 = read_mesh(root / "vtx_5k" / f"{name}.off")
+        mesh = intake_mesh(V0, F0, name, section_defaults("intake"))
+        views = render_views(mesh.vertices, mesh.faces, render, progress=False)
+        views.update(resolution=render["resolution"], yfov_deg=render["yfov_deg"],
+                     camera_distance=render["camera_distance"], n_roll=render["n_roll"])
+        found = shape_landmarks(mesh.vertices, mesh.faces, views, model, FEATURES, progress=False)
+        out[name] = (mesh, found)
+    x_ids, y_ids, _ = faust_r_gt(root, "tr_reg_000", "tr_reg_001")
+    return out, x_ids, y_ids
+
+
+def test_the_pose_model_finds_the_same_body_parts_on_two_people(faust_landmarks):
+    """Under FAUST's ground truth each usable landmark of one scan lies near the same landmark of the
+    other, and nearer to it than to its left/right twin: the model's labels are semantic and sided."""
+    out, x_ids, y_ids = faust_landmarks
+    (mesh_a, la), (mesh_b, lb) = out["tr_reg_000"], out["tr_reg_001"]
+    assert la["n_views_posed"] >= 0.8 * la["n_views"] and lb["n_views_posed"] >= 0.8 * lb["n_views"]
+    gx, gy = mesh_a.vertex_from_input[x_ids], mesh_b.vertex_from_input[y_ids]
+    sqrt_area = np.sqrt(mesh_b.area)
+    usable = np.flatnonzero((la["confidence"] >= 0.5) & (lb["confidence"] >= 0.5))
+    assert len(usable) >= 12
+    errors, sided = [], 0
+    names = [LANDMARK_NAMES[k] for k in USED]
+    for slot in usable:
+        j = np.argmin(np.linalg.norm(mesh_a.vertices[gx] - la["xyz"][slot], axis=1))
+        image = mesh_b.vertices[gy[j]]  # the ground truth's image of A's landmark
+        errors.append(np.linalg.norm(image - lb["xyz"][slot]) / sqrt_area)
+        name = names[slot]
+        twin = name.replace("left", "right") if "left" in name else name.replace("right", "left")
+        if twin != name and lb["confidence"][names.index(twin)] >= 0.5:
+            sided += np.linalg.norm(image - lb["xyz"][slot]) < np.linalg.norm(image - lb["xyz"][names.index(twin)])
+    assert np.median(errors) < 0.06 and np.max(errors) < 0.2
+    assert sided >= 8

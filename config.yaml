@@ -170,7 +170,7 @@ refine_map:
   enabled: true
   start: guided
   guide_weight: 1.0
-  landmark_weight: 1.0
+  landmark_weight: 0.0    # the landmarks as ZoomOut descriptors too: worse on TOSCA (bench/results/landmarks_refine_tosca_noniso.md)
   k_init: 20
   k_final: 100
   step: 4

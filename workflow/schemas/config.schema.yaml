@@ -736,10 +736,12 @@ properties:
       landmark_weight:
         type: number
         minimum: 0
-        default: 1.0
+        default: 0.0
         description: >
           start guided: scale of the body landmarks' proximity fields (vit-features' vertex_landmark, the landmarks
-          usable on both shapes; each of unit L2 norm) added as descriptors; 0 (or no shared landmark) leaves them out.
+          usable on both shapes; each of unit L2 norm) added as descriptors; 0 (the default, or no shared landmark)
+          leaves them out. At 1.0 the four TOSCA pairs of bench/results/landmarks_refine_tosca_noniso.md were all
+          worse (0.121 -> 0.197 mean, one swapped): the landmarks already shaped the map ZoomOut starts from.
       k_init:
         type: integer
         minimum: 2

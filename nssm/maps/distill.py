@@ -716,6 +716,9 @@ def extract_maps(h, cut_a: CutSide, cut_b: CutSide, n_closed_a: int, n_closed_b:
         take = ~found & (s >= -1e-9) | (~found & (s > best_score))
         best_face[take], best_bary[take], best_score[take] = f[take], b[take], s[take]
         found |= s >= -1e-9
+    missing = np.flatnonzero(best_face < 0)
+    if len(missing):  # no mapped triangle near any image (h shrank or folded away from them): the nearest one
+        best_face[missing], best_bary[missing] = _nearest_triangle(z, cut_a.faces, images[:, missing])
     best_bary = clip_barycentrics(np.nan_to_num(best_bary), floor=1e-300)
     return {
         "map_ab_face": ab_face,
@@ -729,6 +732,25 @@ def extract_maps(h, cut_a: CutSide, cut_b: CutSide, n_closed_a: int, n_closed_b:
         "mapped_uv_a": z,
         "untangle": repair,
     }
+
+
+def _nearest_triangle(z: np.ndarray, faces: np.ndarray, images: np.ndarray):
+    """For points with orbifold ``images (9,k,2)`` that no mapped triangle of ``z`` is a candidate for: the mapped
+    triangle whose centroid is nearest any of the images, and the image's barycentric coordinates in it
+    (outside it: clipped later). ``(face (k,), bary (k,3))``."""
+    from scipy.spatial import cKDTree
+
+    n_img, k = images.shape[:2]
+    dist, face = cKDTree(z[faces].mean(axis=1)).query(images.reshape(-1, 2))
+    pick = dist.reshape(n_img, k).argmin(axis=0)
+    face = face.reshape(n_img, k)[pick, np.arange(k)]
+    p = images[pick, np.arange(k)]
+    a, b, c = (z[faces[face, i]] for i in range(3))
+    m = np.stack([b - a, c - a], axis=2)  # (k,2,2)
+    with np.errstate(all="ignore"):
+        uv = np.linalg.solve(m, (p - a)[..., None])[..., 0]
+    bary = np.column_stack([1 - uv.sum(1), uv])
+    return face, np.where(np.isfinite(bary), bary, 1.0 / 3.0)
 
 
 # The loss curves an artifact of a distillation stores, one dataset loss_<term> each.

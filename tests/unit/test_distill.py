@@ -347,6 +347,23 @@ def test_extract_maps_across_the_seams(sphere, region):
         assert np.abs(pos - side.xyz[: len(V)]).max() < 1e-6
 
 
+def test_a_point_no_mapped_triangle_comes_near_gets_the_nearest_one():
+    """B -> A's last resort (on SHREC'19 1 -> 29 one B vertex had no candidate triangle for any of its 9 images,
+    and its face id -1 stopped evaluate and refine-map): the mapped triangle nearest any image, with the
+    image's barycentric coordinates in it."""
+    from nssm.maps.distill import _nearest_triangle
+
+    z = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [5.0, 5.0], [6.0, 5.0], [5.0, 6.0]])
+    faces = np.array([[0, 1, 2], [3, 4, 5]])
+    images = np.full((9, 2, 2), 100.0)  # every image far away but one per point
+    images[4, 0] = [0.25, 0.25]  # inside triangle 0
+    images[7, 1] = [5.0, 4.0]  # below triangle 1
+    face, bary = _nearest_triangle(z, faces, images)
+    assert face.tolist() == [0, 1]
+    assert np.allclose(bary[0], [0.5, 0.25, 0.25])
+    assert np.allclose(bary[1], [2.0, 0.0, -1.0])  # outside: extract_maps clips it onto the triangle
+
+
 class _Fold(torch.nn.Module):
     """The identity with a narrow bump pushing along x: where its slope passes -1, the map folds over."""
 

@@ -59,7 +59,7 @@ class RefineParams:
 
     start: str = "guided"
     guide_weight: float = 1.0
-    landmark_weight: float = 1.0
+    landmark_weight: float = 0.0
     k_init: int = 20
     k_final: int = 100
     step: int = 4

@@ -130,3 +130,53 @@ def test_the_pose_model_finds_the_same_body_parts_on_two_people(faust_landmarks)
             sided += np.linalg.norm(image - lb["xyz"][slot]) < np.linalg.norm(image - lb["xyz"][names.index(twin)])
     assert np.median(errors) < 0.06 and np.max(errors) < 0.2
     assert sided >= 8
+
+
+def test_appended_columns_decide_the_matches_where_the_descriptors_cannot():
+    """A = B = the toy creature under identical views, every patch descriptor the same: only the appended
+    block (a distinct code per patch, the same on both sides) can pair each patch with itself."""
+    from nssm.data.intake import intake_mesh
+    from nssm.data.meshio import read_mesh
+    from nssm.matching.matches import lift_matches
+    from nssm.views.features import embedded_features
+    from nssm.views.render import render_views
+
+    V0, F0 = read_mesh(REPO / "data" / "toy" / "creature_A.off")
+    mesh = intake_mesh(V0, F0, "toy", section_defaults("intake"))
+    render = {**section_defaults("render_views"), "n_yaw": 2, "n_roll": 1, "resolution": 112}
+    views = render_views(mesh.vertices, mesh.faces, render, progress=False)
+    views.update(resolution=112, yfov_deg=render["yfov_deg"], camera_distance=render["camera_distance"], n_yaw=2)
+    feats = embedded_features(mesh.vertices, mesh.faces, views, FEATURES, progress=False)
+    feats["match"] = np.ones_like(feats["match"])
+    feats["patch_size"] = FEATURES["patch_size"]
+    v, gh, gw, _ = feats["match"].shape
+    codes = np.tile(np.eye(gh * gw, dtype=np.float32).reshape(1, gh, gw, gh * gw), (v, 1, 1, 1))
+    args = ((mesh.vertices, mesh.faces), (mesh.vertices, mesh.faces), views, views, feats, feats, 0, "coverage", 0.05)
+    plain = lift_matches(*args, progress=False)
+    coded = lift_matches(*args, progress=False, extra_a=codes, extra_b=codes)
+    same = (plain["src_face"] == plain["tgt_face"]).mean()
+    assert same < 0.2  # one descriptor for every patch: argmax picks the first, whatever the patch
+    assert np.array_equal(coded["src_face"], coded["tgt_face"]) and coded["mutual"].all()
+
+
+def test_the_toy_creatures_are_not_people():
+    """The pose model scores single views of the toy creatures as people now and then; the median over the
+    views keeps their landmarks out (the toy pair maps on geometry alone, as before landmarks existed)."""
+    pytest.importorskip("ai_edge_litert")
+    if not MODEL.is_file():
+        pytest.skip(f"{MODEL} not found (python scripts/fetch_pose_model.py)")
+    from nssm.data.intake import intake_mesh
+    from nssm.data.meshio import read_mesh
+    from nssm.views.pose import PoseLandmarker, shape_landmarks
+    from nssm.views.render import render_views
+
+    render = {**section_defaults("render_views"), "n_yaw": 10}
+    model = PoseLandmarker(MODEL)
+    for name in ("creature_A", "creature_B"):
+        V0, F0 = read_mesh(REPO / "data" / "toy" / f"{name}.off")
+        mesh = intake_mesh(V0, F0, name, section_defaults("intake"))
+        views = render_views(mesh.vertices, mesh.faces, render, progress=False)
+        views.update(resolution=render["resolution"], yfov_deg=render["yfov_deg"],
+                     camera_distance=render["camera_distance"], n_roll=render["n_roll"])
+        found = shape_landmarks(mesh.vertices, mesh.faces, views, model, FEATURES, progress=False)
+        assert found["median_score"] < FEATURES["landmark_min_median_score"], name

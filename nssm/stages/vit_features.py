@@ -73,16 +73,16 @@ def landmark_features(V, F, views: dict, params: dict, threads: int, root) -> di
     """The shape's body landmarks and their proximity fields (:mod:`nssm.views.pose`), or empty ones with
     ``vit_features.landmarks: off`` (and with ``auto`` where the model or its runtime is missing)."""
     from nssm.views.features import patch_vertex_field
-    from nssm.views.pose import USED, PoseLandmarker, landmark_proximity, resolve_landmarks, shape_landmarks
+    from nssm.views.pose import PoseLandmarker, landmark_proximity, no_landmark_arrays, resolve_landmarks, shape_landmarks
 
     rule, model_path = resolve_landmarks(params, root)
-    K, n = len(USED), len(V)
     gh, gw = (int(views["resolution"]) // int(params["patch_size"]),) * 2
     if rule == "off":
-        return {"rule": rule, "sha256": "", "n_views": 0, "n_views_posed": 0, "median_score": 0.0, "face": np.full(K, -1, np.int64),
-                "bary": np.full((K, 3), np.nan), "confidence": np.zeros(K), "n_lifts": np.zeros(K, np.int64),
-                "usable": np.zeros(K, bool),
-                "vertex": np.zeros((n, K), np.float32), "patch": np.zeros((len(views["face_id"]), gh, gw, K), np.float32)}
+        empty = no_landmark_arrays(len(V), len(views["face_id"]), gh, gw)
+        return {"rule": rule, "sha256": "", "n_views": 0, "n_views_posed": 0, "median_score": 0.0,
+                "face": empty["landmark_face"], "bary": empty["landmark_bary"],
+                "confidence": empty["landmark_confidence"], "n_lifts": empty["landmark_lifts"],
+                "usable": empty["landmark_usable"], "vertex": empty["vertex_landmark"], "patch": empty["patch_landmark"]}
     landmarker = PoseLandmarker(model_path, threads=threads)
     found = shape_landmarks(V, F, views, landmarker, params)
     person = found["median_score"] >= params["landmark_min_median_score"]

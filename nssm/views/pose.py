@@ -255,3 +255,13 @@ def landmark_names_json(columns) -> str:
     import json
 
     return json.dumps([LANDMARK_NAMES[USED[int(c)]] for c in columns])
+
+
+def no_landmark_arrays(n_vertices: int, n_views: int, gh: int, gw: int) -> dict:
+    """The landmark datasets of a vit-features artifact without landmarks (``landmarks: off``, or a shape the
+    pose model does not see as a person and nothing was found): none found, none usable, zero fields."""
+    K = len(USED)
+    return {"landmark_face": np.full(K, -1, np.int64), "landmark_bary": np.full((K, 3), np.nan),
+            "landmark_confidence": np.zeros(K), "landmark_lifts": np.zeros(K, np.int64),
+            "landmark_usable": np.zeros(K, bool), "vertex_landmark": np.zeros((n_vertices, K), np.float32),
+            "patch_landmark": np.zeros((n_views, gh, gw, K), np.float16)}

@@ -30,6 +30,8 @@ def _creature(rotation=np.eye(3)):
 
 
 def _features_artifact(path, V, F):
+    from nssm.views.pose import no_landmark_arrays
+
     """A vit-features artifact of the embedded backend on a small render grid (20 yaws, 2 rolls, 112 px)."""
     params = {**section_defaults("render_views"), "n_yaw": N_YAW, "n_roll": 2, "resolution": 112}
     views = render_views(V, F, params, progress=False)
@@ -41,7 +43,8 @@ def _features_artifact(path, V, F):
     arrays = {"match": feats["match"].astype(np.float16), "align": feats["match"][rows][..., :wks].astype(np.float16),
               "align_view": rows, "foreground": feats["foreground"],
               "saliency": feats["foreground"].astype(np.float32),
-              "vertex_descriptor": wave_kernel_signature(V, F, fparams["embedded_n_eigenpairs"], wks).astype(np.float32)}
+              "vertex_descriptor": wave_kernel_signature(V, F, fparams["embedded_n_eigenpairs"], wks).astype(np.float32),
+              **no_landmark_arrays(len(V), *feats["foreground"].shape)}
     write_artifact(path, "vit-features", arrays, params=fparams,
                    attrs={"backend": "embedded", "foreground_rule": "coverage", "patch_size": 14, "n_yaw": N_YAW,
                           "n_roll": 2})

@@ -114,6 +114,7 @@ cone_selection:
   tau_step: 0.05
   tau_min: 0.05
   layout_check: true
+  landmark_cones: true      # three body landmarks found on both shapes are the cones; else from the fuzzy matches
 
 cut_slim:
   tutte_reweight_iterations: 10

@@ -59,8 +59,9 @@ class Cones:
         tau_requested: the threshold asked for.
         centre: index (into the K cones) of the cone nearest to the others
             (argmin over cones of the max separation to the others): the centre of the cut.
-        n_candidates: number of face pairs on which both matchings agreed.
-        selection: how the candidates were ranked (``select_cones``' layout_check).
+        n_candidates: number of face pairs on which both matchings agreed (landmarks not counted).
+        selection: how the candidates were ranked (``select_cones``' layout_check and landmark_pairs).
+        landmarks: the landmark each cone is, where they are landmarks.
     """
 
     vertices_a: np.ndarray
@@ -75,7 +76,8 @@ class Cones:
     tau_requested: float
     centre: int
     n_candidates: int
-    selection: str = "count"  # count, or eccentric where the count-ranked cones failed the layout check
+    selection: str = "count"  # count, eccentric where the count-ranked cones failed the layout check, or landmarks
+    landmarks: tuple = ()  # with selection landmarks: the index into select_cones' landmark_pairs of each cone
 
     @property
     def tau_lowered(self) -> bool:
@@ -202,6 +204,7 @@ def select_cones(
     tau_step: float = 0.05,
     tau_min: float = 0.05,
     layout_check=None,
+    landmark_pairs=None,
 ) -> Cones:
     """Select ``n_cones`` corresponding cones on A and B from fuzzy matches.
 
@@ -217,6 +220,13 @@ def select_cones(
             match count fail it, the candidates are ranked by A's :func:`eccentricity` instead (the tips of
             protrusions first: a cut through them leaves no long protrusion for the Tutte start to crush)
             and that set is kept if it passes; ``selection`` records which.
+        landmark_pairs: ``(faces_a, faces_b, confidence)``, each ``(L,)``: body landmarks found on both shapes
+            (``nssm.views.pose``), tried before the fuzzy matches. Ranked by confidence (the lower of the two
+            shapes'), accepted greedily at ``tau`` itself (never lowered) and kept if they pass ``layout_check``
+            (``selection`` then starts with ``landmarks``); else the matches' candidates are used as without them.
+            Why: on TOSCA's gorilla -> human pairs the landmarks lie 0.01-0.16 sqrt(area) from their ground-truth
+            images, the best-counted match faces 0.03-0.41 (2-4 matches a face pair), and distill-map pins
+            the cones onto each other.
     Raises:
         ConeSelectionError: fewer than ``n_cones`` candidate pairs, or no separated set even
             at ``tau_min`` (the message gives the candidate count and best separation).
@@ -233,9 +243,18 @@ def select_cones(
             f"(on {len(np.unique(src_face))} face(s) of A and {len(np.unique(tgt_face))} of B); "
             f"{n_cones} cones need at least {n_cones} distinct matched face pairs"
         )
+    n_landmarks = 0
+    if landmark_pairs is not None and len(landmark_pairs[0]) >= n_cones:
+        lm_a, lm_b, lm_confidence = (np.asarray(x).ravel() for x in landmark_pairs)
+        lm_a, lm_b = lm_a.astype(np.int64), lm_b.astype(np.int64)
+        lm_counts = np.array([np.count_nonzero((src_face == i) & (tgt_face == j)) for i, j in zip(lm_a, lm_b)],
+                             np.int64)
+        n_landmarks = len(lm_a)
+        fa, fb, counts = np.r_[lm_a, fa], np.r_[lm_b, fb], np.r_[lm_counts, counts]
     va = representative_vertices(VA, FA, fa)
     vb = representative_vertices(VB, FB, fb)
     geo_a, geo_b = _Geodesics(VA, FA), _Geodesics(VB, FB)
+    from_matches = n_landmarks + np.arange(len(fa) - n_landmarks)
 
     # thresholds tried: tau, tau - step, ..., down to tau_min (inclusive, up to rounding)
     n_steps = int(np.floor((tau - tau_min) / tau_step + 1e-9))
@@ -243,7 +262,7 @@ def select_cones(
     if thresholds[-1] > tau_min + 1e-12:
         thresholds.append(tau_min)
 
-    def separated(order):
+    def separated(order, thresholds=thresholds):
         """The greedy set over the candidates in ``order``, at the highest threshold that gives one."""
         for t in thresholds:
             accepted, best_rejected, n_coincident = _greedy(fa[order], fb[order], va[order], vb[order], geo_a, geo_b,
@@ -254,7 +273,7 @@ def select_cones(
             f"; {n_coincident} candidate(s) coincide with an accepted cone (same vertex)" if n_coincident else ""
         )
         raise ConeSelectionError(
-            f"cannot find {n_cones} cones separated by >= tau_min={tau_min}: {len(fa)} candidate pairs, "
+            f"cannot find {n_cones} cones separated by >= {thresholds[-1]:.3g}: {len(order)} candidate pairs, "
             f"greedy accepted {len(accepted)}, best separation reached by a rejected candidate "
             f"{best_rejected:.4f} (normalised geodesic){coincide}"
         )
@@ -271,7 +290,22 @@ def select_cones(
         sep = 0.5 * (sep_a + sep_b)
         return sel_a, sel_b, sep_a, sep_b, sep, int(np.argmin(sep.max(axis=1)))
 
-    idx, t = separated(np.arange(len(fa)))
+    if n_landmarks:
+        by_confidence = np.lexsort((np.arange(n_landmarks), -lm_confidence))
+        try:
+            idx, t = separated(by_confidence, thresholds=[tau])
+        except ConeSelectionError as why:
+            log.info("landmark cones: %s; taking the cones from the fuzzy matches", why)
+        else:
+            landmark_cones = centred(idx)
+            reason = layout_check(landmark_cones[0], landmark_cones[1], landmark_cones[5]) if layout_check else None
+            if reason:
+                log.warning("the landmark cones cannot be laid out (%s): taking them from the fuzzy matches", reason)
+            else:
+                return _cones(landmark_cones, idx, fa, fb, counts, t, tau, len(fa) - n_landmarks, "landmarks",
+                              landmarks=tuple(int(i) for i in idx))
+
+    idx, t = separated(from_matches)
     sel_a, sel_b, sep_a, sep_b, sep, centre = centred(idx)
     selection = "count"
     if layout_check is not None:
@@ -279,7 +313,7 @@ def select_cones(
         if reason:
             log.warning("the cones ranked by match count cannot be laid out (%s): ranking by eccentricity on A", reason)
             ecc = eccentricity(geo_a, VA)[va]
-            e_idx, e_t = separated(np.lexsort((-counts, -ecc)))
+            e_idx, e_t = separated(from_matches[np.lexsort((-counts[from_matches], -ecc[from_matches]))])
             e_sel = centred(e_idx)
             e_reason = layout_check(e_sel[0], e_sel[1], e_sel[5])
             if e_reason:
@@ -291,8 +325,14 @@ def select_cones(
                 selection = f"eccentric (the count-ranked cones failed the layout check: {reason})"
     if t < tau:
         log.warning("cone separation threshold lowered from %.3f to %.3f", tau, t)
+    return _cones((sel_a, sel_b, sep_a, sep_b, sep, centre), idx, fa, fb, counts, t, tau, len(fa) - n_landmarks,
+                  selection)
+
+
+def _cones(chosen, idx, fa, fb, counts, t, tau, n_candidates, selection, landmarks=()) -> Cones:
+    sel_a, sel_b, sep_a, sep_b, sep, centre = chosen
     # defensive: distinct faces are guaranteed by the matching, distinct vertices by _greedy
-    if len(np.unique(sel_a)) < n_cones or len(np.unique(sel_b)) < n_cones:
+    if len(np.unique(sel_a)) < len(idx) or len(np.unique(sel_b)) < len(idx):
         raise ConeSelectionError(f"selected cones coincide: vertices on A {sel_a}, on B {sel_b}")
 
     def frozen(a):
@@ -312,6 +352,7 @@ def select_cones(
         tau=float(t),
         tau_requested=float(tau),
         centre=centre,
-        n_candidates=int(len(fa)),
+        n_candidates=int(n_candidates),
         selection=selection,
+        landmarks=landmarks,
     )

@@ -1,5 +1,6 @@
-"""cone-selection (per pair): three corresponding, well separated cones from the fuzzy matches, by
-bipartite matching on the face x face count matrix.
+"""cone-selection (per pair): three corresponding, well separated cones: body landmarks found on both shapes
+where there are three (``landmark_cones``), else from the fuzzy matches, by bipartite matching on the face x
+face count matrix.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ log = logging.getLogger(__name__)
 
 SPEC = StageSpec(
     id="cone-selection", section="cone_selection", inputs={"intake_a": "intake artifact of A", "intake_b": "intake artifact of B", "matches": "lift-matches artifact of the pair"}, outputs={"out": "cone-selection artifact (.h5)"},
+    optional_inputs={"features_a": "vit-features artifact of A (landmark_cones: its body landmarks)",
+                     "features_b": "vit-features artifact of B"},
     doc=__doc__,
 )
 
@@ -44,8 +47,10 @@ LAYOUTS = (
             ("tau_requested", "configured threshold"),
             ("tau_lowered", "whether tau had to be lowered"),
             ("n_candidates", "agreed candidate pairs"),
-            ("selection", "count (ranked by match count), eccentric (by eccentricity on A, where the count-ranked cones "
-                          "failed cone_selection.layout_check: the reason follows), or off (no check)"),
+            ("selection", "landmarks (body landmarks of both vit-features artifacts, cone_selection.landmark_cones), "
+                          "count (ranked by match count), eccentric (by eccentricity on A, where the count-ranked cones "
+                          "failed cone_selection.layout_check: the reason follows), or off (no check, no landmarks)"),
+            ("cone_landmarks_json", "the landmark each cone is (JSON list of names; empty unless selection is landmarks)"),
         ),
     ),
 )
@@ -57,10 +62,14 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
     from nssm.artifact import read_artifact, write_artifact
     from nssm.param.cones import select_cones
     from nssm.param.square import layout_check
+    from nssm.views.pose import landmark_names_json
 
     a = read_artifact(intake_a, "intake", fields=["vertices", "faces"])
     b = read_artifact(intake_b, "intake", fields=["vertices", "faces"])
     m = read_artifact(matches_path, "lift-matches", fields=["src_face", "tgt_face"])
+    landmark_pairs, columns = None, []
+    if params["landmark_cones"] and inputs.get("features_a") and inputs.get("features_b"):
+        landmark_pairs, columns = shared_landmarks(inputs["features_a"], inputs["features_b"])
 
     def both_laid_out(cones_a, cones_b, centre):
         reasons = [f"{side}: {why}" for side, mesh, cones in (("A", a, cones_a), ("B", b, cones_b))
@@ -69,7 +78,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
 
     cones = select_cones(a["vertices"], a["faces"], b["vertices"], b["faces"], m["src_face"], m["tgt_face"],
                          n_cones=params["n_cones"], tau=params["tau"], tau_step=params["tau_step"],
-                         tau_min=params["tau_min"], layout_check=both_laid_out if params["layout_check"] else None)
+                         tau_min=params["tau_min"], layout_check=both_laid_out if params["layout_check"] else None,
+                         landmark_pairs=landmark_pairs)
     arrays = {
         "vertices_a": np.asarray(cones.vertices_a, dtype=np.int64),
         "vertices_b": np.asarray(cones.vertices_b, dtype=np.int64),
@@ -80,14 +90,34 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
         "separation_a": np.asarray(cones.separation_a, dtype=np.float64),
         "separation_b": np.asarray(cones.separation_b, dtype=np.float64),
     }
+    selection = cones.selection if params["layout_check"] or cones.landmarks else "off"
+    features = {k: inputs[k] for k in ("features_a", "features_b") if inputs.get(k)}
     write_artifact(out, "cone-selection", arrays, params=params,
-                   inputs={"intake_a": intake_a, "intake_b": intake_b, "matches": matches_path},
+                   inputs={"intake_a": intake_a, "intake_b": intake_b, "matches": matches_path, **features},
                    attrs={"centre": int(cones.centre), "tau": float(cones.tau), "tau_requested": float(cones.tau_requested),
                           "tau_lowered": bool(cones.tau_lowered), "n_candidates": int(cones.n_candidates),
-                          "selection": cones.selection if params["layout_check"] else "off"},
+                          "selection": selection,
+                          "cone_landmarks_json": landmark_names_json([columns[i] for i in cones.landmarks])},
                    code_fingerprint=ctx.fingerprint, clock=ctx.clock)
     if cones.tau_lowered:
         log.warning("tau lowered from %.3g to %.3g to find 3 separated cones", cones.tau_requested, cones.tau)
-    log.info("cones A %s, B %s, centre %d, min separation %.3f", arrays["vertices_a"].tolist(),
-             arrays["vertices_b"].tolist(), cones.centre, cones.min_separation())
+    log.info("cones A %s, B %s, centre %d, min separation %.3f, %s", arrays["vertices_a"].tolist(),
+             arrays["vertices_b"].tolist(), cones.centre, cones.min_separation(),
+             f"landmarks {landmark_names_json([columns[i] for i in cones.landmarks])}" if cones.landmarks
+             else f"from the fuzzy matches ({selection})")
     return cones
+
+
+def shared_landmarks(features_a, features_b):
+    """``((faces_a, faces_b, confidence) or None, columns)`` of the body landmarks usable on both shapes; the
+    confidence of a pair is the lower of its two."""
+    from nssm.artifact import read_artifact
+    from nssm.views.pose import shared_columns
+
+    fields = ["landmark_face", "landmark_confidence", "landmark_usable"]
+    fa, fb = (read_artifact(p, "vit-features", fields=fields) for p in (features_a, features_b))
+    columns = shared_columns(fa, fb)
+    if not len(columns):
+        return None, []
+    confidence = np.minimum(fa["landmark_confidence"][columns], fb["landmark_confidence"][columns])
+    return (fa["landmark_face"][columns], fb["landmark_face"][columns], confidence), [int(c) for c in columns]

@@ -355,5 +355,29 @@ def cut_guide_inputs(wildcards):
     return {"intake_a": shape_file("intake", "src")(wildcards), "matches": matches}
 
 
+def cone_landmark_inputs(wildcards):
+    """Both shapes' vit-features, for cones at their body landmarks (cone_selection.landmark_cones)."""
+    if not stage_params(config, "cone_selection", wildcards.dataset)["landmark_cones"]:
+        return {}
+    return {"features_a": shape_file("vit-features", "src")(wildcards),
+            "features_b": shape_file("vit-features", "tgt")(wildcards)}
+
+
+def refine_optional_inputs(wildcards):
+    """The neural surfaces (neural_surfaces), and both shapes' vit-features only for the landmark descriptors of
+    refine-map's ZoomOut (refine_map.landmark_weight above 0): at 0 refine-map neither reads them nor reruns when
+    they change."""
+    out = neural_surfaces(wildcards)
+    if stage_params(config, "refine_map", wildcards.dataset)["landmark_weight"] > 0:
+        out.update({"features_a": shape_file("vit-features", "src")(wildcards),
+                    "features_b": shape_file("vit-features", "tgt")(wildcards)})
+    return out
+
+
+def features_args(wildcards, input):
+    return " ".join(f"--{key.replace('_', '-')} {input[key]}" for key in ("features_a", "features_b")
+                    if key in input.keys())
+
+
 def cut_guide_args(wildcards, input):
     return " ".join(f"--{key.replace('_', '-')} {input[key]}" for key in ("intake_a", "matches") if key in input.keys())

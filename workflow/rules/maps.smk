@@ -54,18 +54,17 @@ rule refine_map:
     # ZoomOut from our map, checked per direction, then h distilled again from distill-map's weights
     # (nssm/stages/refine_map.py); in the DAG where refine_map.enabled (the default).
     input:
-        unpack(neural_surfaces),
+        unpack(refine_optional_inputs),
         intake_a=shape_file("intake", "src"),
         intake_b=shape_file("intake", "tgt"),
         cut_a=for_side(rules.cut_slim.output.artifact, "A"),
         cut_b=for_side(rules.cut_slim.output.artifact, "B"),
         distill=rules.distill_map.output.artifact,
-        features_a=shape_file("vit-features", "src"),
-        features_b=shape_file("vit-features", "tgt"),
     output:
         artifact=f"{PAIR_DIR}/refine-map.h5",
     params:
         **stage("refine-map"),
+        landmark_args=features_args,
         surface_args=lambda wildcards, input: f"--surface-b {input.surface_b}" if "surface_b" in input.keys() else "",
     log:
         f"{LOGS}/pairs/{{src}}/{{tgt}}/refine-map.log",
@@ -79,6 +78,5 @@ rule refine_map:
     shell:
         stage_shell(
             "--intake-a {input.intake_a} --intake-b {input.intake_b} --cut-a {input.cut_a} "
-            "--cut-b {input.cut_b} --distill {input.distill} --features-a {input.features_a} "
-            "--features-b {input.features_b} {params.surface_args}"
+            "--cut-b {input.cut_b} --distill {input.distill} {params.landmark_args} {params.surface_args}"
         )

@@ -3,6 +3,7 @@
 
 rule cone_selection:
     input:
+        unpack(cone_landmark_inputs),
         intake_a=shape_file("intake", "src"),
         intake_b=shape_file("intake", "tgt"),
         matches=rules.lift_matches.output.artifact,
@@ -10,6 +11,7 @@ rule cone_selection:
         artifact=f"{PAIR_DIR}/cone-selection.h5",
     params:
         **stage("cone-selection"),
+        landmark_args=features_args,
     log:
         f"{LOGS}/pairs/{{src}}/{{tgt}}/cone-selection.log",
     benchmark:
@@ -21,7 +23,7 @@ rule cone_selection:
         **resources_of("cone_selection"),
     shell:
         stage_shell(
-            "--intake-a {input.intake_a} --intake-b {input.intake_b} --matches {input.matches}"
+            "--intake-a {input.intake_a} --intake-b {input.intake_b} --matches {input.matches} {params.landmark_args}"
         )
 
 

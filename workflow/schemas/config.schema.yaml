@@ -412,6 +412,17 @@ properties:
           first), and the artifact's `selection` says so. SHREC'07 45 -> 44 (glasses): every well
           separated triple among the 15 best-counted candidates crushes A's temples; the eccentric one
           passes on both shapes. About one Tutte solve per shape (1-3 s on 10k faces) when the check passes.
+      landmark_cones:
+        type: boolean
+        default: true
+        description: >
+          Where at least three body landmarks are usable on both shapes (vit-features, landmarks: pose), the cones
+          are three of them: ranked by confidence (the lower of the two shapes'), accepted greedily at tau itself,
+          and kept when they pass layout_check; else, or when false, the cones come from the fuzzy matches.
+          The stage then reads both vit-features artifacts, and its `selection` says landmarks and
+          `cone_landmarks_json` which. Distill-map pins each cone of A onto its cone of B, and on TOSCA's
+          gorilla -> human pairs the landmarks lie 0.01-0.16 sqrt(area) from their ground-truth images where the
+          best-counted match faces lie 0.03-0.41.
 
   cut_slim:
     type: object

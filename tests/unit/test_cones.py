@@ -161,3 +161,55 @@ def test_invalid_inputs_raise(pair):
         select_cones(VA, FA, VB, FB, src, tgt, tau=0.3, tau_min=0.0)
     with pytest.raises(ConfigError):
         select_cones(VA, FA, VB, FB, src, tgt, tau=0.1, tau_min=0.2)
+
+
+def landmark_candidates(a, b, vertices_of_a, confidence):
+    """Landmark face pairs at ground-truth corresponding points: the faces of A's vertices ``vertices_of_a`` and
+    of their ground-truth images on B."""
+    VA, FA = load_normalised(a)
+    VB, FB = load_normalised(b)
+    gt_a, gt_b = gt_vertices(a), gt_vertices(b)
+    rows = np.array([int(np.flatnonzero(gt_a == v)[0]) for v in vertices_of_a])
+    return (a_face_of_each_vertex(FA, len(VA))[gt_a[rows]], a_face_of_each_vertex(FB, len(VB))[gt_b[rows]],
+            np.asarray(confidence, float))
+
+
+def test_landmarks_become_the_cones_in_order_of_confidence(pair):
+    VA, FA, VB, FB, src, tgt = pair
+    gt_a = gt_vertices("tr_reg_000")
+    # four far apart ground-truth points, the least confident of them is left out
+    picks = gt_a[[0, 1500, 3000, 4500]]
+    lm = landmark_candidates("tr_reg_000", "tr_reg_001", picks, [0.9, 0.5, 0.8, 0.7])
+    cones = select_cones(VA, FA, VB, FB, src, tgt, landmark_pairs=lm)
+    assert cones.selection == "landmarks"
+    assert sorted(cones.landmarks) == [0, 2, 3]
+    assert np.array_equal(cones.faces_a, lm[0][list(cones.landmarks)])
+    assert np.array_equal(cones.faces_b, lm[1][list(cones.landmarks)])
+    assert cones.min_separation() >= 0.3 and cones.n_candidates == len(candidate_pairs(src, tgt, len(FA), len(FB))[0])
+
+
+def test_landmarks_too_close_together_leave_the_cones_to_the_matches(pair, cones):
+    VA, FA, VB, FB, src, tgt = pair
+    gt_a = gt_vertices("tr_reg_000")
+    # three ground-truth points within a few edges of each other: never tau apart (tau is not lowered for landmarks)
+    nearest_rows = np.argsort(np.linalg.norm(VA[gt_a] - VA[gt_a[100]], axis=1))
+    near = np.unique(gt_a[nearest_rows[:60]])[:3]
+    lm = landmark_candidates("tr_reg_000", "tr_reg_001", near, [0.9, 0.9, 0.9])
+    fallback = select_cones(VA, FA, VB, FB, src, tgt, landmark_pairs=lm)
+    assert fallback.selection == "count" and fallback.landmarks == ()
+    assert np.array_equal(fallback.vertices_a, cones.vertices_a) and np.array_equal(fallback.vertices_b, cones.vertices_b)
+
+
+def test_landmark_cones_failing_the_layout_check_leave_the_cones_to_the_matches(pair, cones):
+    VA, FA, VB, FB, src, tgt = pair
+    picks = gt_vertices("tr_reg_000")[[0, 1500, 3000]]
+    lm = landmark_candidates("tr_reg_000", "tr_reg_001", picks, [0.9, 0.8, 0.7])
+    landmark_faces = set(lm[0].tolist())
+
+    def refuses_landmarks(vertices_a, vertices_b, centre):
+        chosen = set(representative_vertices(VA, FA, lm[0]).tolist())
+        return "crushed" if set(np.asarray(vertices_a).tolist()) <= chosen else None
+
+    fallback = select_cones(VA, FA, VB, FB, src, tgt, landmark_pairs=lm, layout_check=refuses_landmarks)
+    assert fallback.selection == "count" and not set(fallback.faces_a.tolist()) <= landmark_faces
+    assert np.array_equal(fallback.vertices_a, cones.vertices_a)

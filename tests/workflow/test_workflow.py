@@ -121,6 +121,24 @@ def test_up_axis_match_makes_the_first_shape_of_a_pair_the_others_reference(repo
     assert "--reference" not in default.stdout
 
 
+def test_vit_features_reach_cone_selection_for_landmark_cones_and_refine_map_only_for_its_landmark_weight(repo):
+    """cone_selection.landmark_cones (default on) reads both shapes' vit-features; refine-map reads them only with
+    refine_map.landmark_weight above 0 (else a vit-features change would rerun it for nothing)."""
+
+    def commands(*config):
+        out = snakemake("-n", "-p", *repo, "all", *(("--config", *config) if config else ()))
+        lines = out.stdout.splitlines()
+        return ([c for c in lines if "stages/cone-selection.py" in c], [c for c in lines if "stages/refine-map.py" in c])
+
+    cones, refine = commands()
+    assert len(cones) == len(refine) == 1
+    assert "--features-a " in cones[0] and cones[0].split("--features-b ")[1].split()[0].endswith(
+        "shapes/creature_B/vit-features.h5")
+    assert "--features-a" not in refine[0]
+    cones, refine = commands("cone_selection={landmark_cones: false}", "refine_map={landmark_weight: 1.0}")
+    assert "--features-a" not in cones[0] and "--features-a " in refine[0] and "--features-b " in refine[0]
+
+
 def test_bad_config_stops_the_workflow_by_key_name(repo):
     out = snakemake(*repo, "-n", "--config", "cut_slim={slim_iters: 3}", check=False)
     assert out.returncode != 0

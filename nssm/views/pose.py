@@ -164,19 +164,24 @@ def shape_landmarks(V, F, views: dict, landmarker: PoseLandmarker, params: dict,
             continue
         n_posed += 1
         pixels, visibility, presence, _ = found
+        slots, snapped = [], []
         for slot, k in enumerate(USED):
-            weight = float(visibility[k] * presence[k])
             if visibility[k] < params["landmark_min_visibility"]:
                 continue
-            snapped = _snap_to_foreground(pixels[k], face_id, radius=max(2, resolution // 64))
-            if snapped is None:
+            pixel = _snap_to_foreground(pixels[k], face_id, radius=max(2, resolution // 64))
+            if pixel is not None:
+                slots.append(slot)
+                snapped.append(pixel)
+        if not slots:
+            continue
+        faces, barys = lift_pixels(V, F, views["rotation"][v], face_id, np.array(snapped), resolution,
+                                   views["yfov_deg"], views["camera_distance"])
+        for slot, face, bary in zip(slots, faces, barys):
+            if face < 0:
                 continue
-            face, bary = lift_pixels(V, F, views["rotation"][v], face_id, snapped[None], resolution,
-                                     views["yfov_deg"], views["camera_distance"])
-            if face[0] < 0:
-                continue
-            xyz = np.einsum("j,jd->d", bary[0], V[F[face[0]]])
-            lifts[slot].append((int(face[0]), bary[0], xyz, weight))
+            k = USED[slot]
+            xyz = np.einsum("j,jd->d", bary, V[F[face]])
+            lifts[slot].append((int(face), bary, xyz, float(visibility[k] * presence[k])))
     K = len(USED)
     out = {"face": np.full(K, -1, np.int64), "bary": np.full((K, 3), np.nan), "xyz": np.full((K, 3), np.nan),
            "confidence": np.zeros(K), "n_lifts": np.zeros(K, np.int64)}

@@ -69,7 +69,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
     m = read_artifact(matches_path, "lift-matches", fields=["src_face", "tgt_face"])
     landmark_pairs, columns = None, []
     if params["landmark_cones"] and inputs.get("features_a") and inputs.get("features_b"):
-        landmark_pairs, columns = shared_landmarks(inputs["features_a"], inputs["features_b"])
+        landmark_pairs, columns = shared_landmarks(inputs["features_a"], inputs["features_b"], a, b)
 
     def both_laid_out(cones_a, cones_b, centre):
         reasons = [f"{side}: {why}" for side, mesh, cones in (("A", a, cones_a), ("B", b, cones_b))
@@ -108,15 +108,24 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
     return cones
 
 
-def shared_landmarks(features_a, features_b):
-    """``((faces_a, faces_b, confidence) or None, columns)`` of the body landmarks usable on both shapes; the
-    confidence of a pair is the lower of its two."""
+def shared_landmarks(features_a, features_b, a: dict, b: dict):
+    """``((faces_a, faces_b, confidence) or None, columns)`` of the body landmarks usable on both shapes and
+    touching no other part on either (``nssm.views.pose.touching_landmarks``: a cone must not sit where the
+    lift may have landed on the wrong limb); the confidence of a pair is the lower of its two."""
     from nssm.artifact import read_artifact
-    from nssm.views.pose import shared_columns
+    from nssm.views.pose import LANDMARK_NAMES, USED, shared_columns, touching_landmarks
 
-    fields = ["landmark_face", "landmark_confidence", "landmark_usable"]
+    fields = ["landmark_face", "landmark_bary", "landmark_confidence", "landmark_usable"]
     fa, fb = (read_artifact(p, "vit-features", fields=fields) for p in (features_a, features_b))
     columns = shared_columns(fa, fb)
+    if len(columns):
+        touching = np.zeros(len(fa["landmark_face"]), bool)
+        for feats, mesh in ((fa, a), (fb, b)):
+            touching |= touching_landmarks(mesh["vertices"], mesh["faces"], feats["landmark_face"], feats["landmark_bary"])
+        if touching[columns].any():
+            log.info("landmarks left out of the cones (touching another part): %s",
+                     ", ".join(LANDMARK_NAMES[USED[c]] for c in columns[touching[columns]]))
+        columns = columns[~touching[columns]]
     if not len(columns):
         return None, []
     confidence = np.minimum(fa["landmark_confidence"][columns], fb["landmark_confidence"][columns])

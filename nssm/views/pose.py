@@ -220,6 +220,34 @@ def landmark_proximity(V, F, face: np.ndarray, bary: np.ndarray, sigma: float) -
     return out
 
 
+def touching_landmarks(V, F, face: np.ndarray, bary: np.ndarray, radius: float = 0.04,
+                       min_ratio: float = 4.0) -> np.ndarray:
+    """``(K,) bool``: the found landmarks where the body touches itself: some surface point within ``radius``
+    sqrt(area) of the landmark in space lies more than ``min_ratio`` times as far along the surface.
+
+    Why: where two parts touch (TOSCA woman_05 clasps her hands) the image position is right but the lift
+    through the face ids can land on the other part, and the landmark is then a body length off along the
+    surface (0.89 sqrt(area) for woman_05's right wrist). Feet or arms merely near each other are farther
+    apart than ``radius``."""
+    from scipy.spatial import cKDTree
+
+    from nssm.geometry.geodesics import GeodesicSolver
+    from nssm.geometry.triangles import face_areas
+
+    V, F = np.asarray(V, np.float64), np.asarray(F, np.int64)
+    out = np.zeros(len(face), bool)
+    found = np.flatnonzero(np.asarray(face) >= 0)
+    if not len(found):
+        return out
+    sqrt_area = float(np.sqrt(face_areas(V, F).sum()))
+    tree, solver = cKDTree(V), GeodesicSolver(V, F)
+    for k in found:
+        v = int(F[face[k], int(np.argmax(bary[k]))])
+        near = tree.query_ball_point(V[v], radius * sqrt_area)
+        out[k] = solver.field(v)[near].max() > min_ratio * radius * sqrt_area
+    return out
+
+
 def landmark_block(proximity: np.ndarray, columns: np.ndarray, weight: float) -> np.ndarray:
     """``weight`` times the rows of ``proximity[..., columns]`` scaled to unit length (zero rows stay zero)."""
     block = np.asarray(proximity, np.float32)[..., columns]

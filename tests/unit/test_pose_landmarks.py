@@ -180,3 +180,30 @@ def test_the_toy_creatures_are_not_people():
                      camera_distance=render["camera_distance"], n_roll=render["n_roll"])
         found = shape_landmarks(mesh.vertices, mesh.faces, views, model, FEATURES, progress=False)
         assert found["median_score"] < FEATURES["landmark_min_median_score"], name
+
+
+def bent_capsule(gap: float):
+    """A closed capsule 5 long and 0.2 thick bent into a ring whose two tips are ``gap`` apart in space and the
+    capsule's length apart along the surface; also the unbent vertices (the axis is their z)."""
+    import trimesh
+
+    m = trimesh.creation.capsule(height=5.0, radius=0.1, count=[32, 32])
+    V, F = trimesh.remesh.subdivide_to_size(m.vertices, m.faces, max_edge=0.08)  # bending needs short edges
+    V, F = np.asarray(V, float), np.asarray(F, np.int64)
+    z = V[:, 2] - V[:, 2].min()
+    R = (z.max() + gap) / (2 * np.pi)
+    theta = z / R
+    return np.c_[(R + V[:, 0]) * np.cos(theta), (R + V[:, 0]) * np.sin(theta), V[:, 1]], F, V
+
+
+@pytest.mark.parametrize("gap, expected", [(0.03, [True, True, False]), (0.5, [False, False, False])])
+def test_landmarks_where_the_body_touches_itself_are_flagged(gap, expected):
+    from nssm.views.pose import touching_landmarks
+
+    V, F, unbent = bent_capsule(gap)
+    tips_and_middle = [int(np.argmax(unbent[:, 2])), int(np.argmin(unbent[:, 2])), int(np.argmin(np.abs(unbent[:, 2])))]
+    faces = np.array([int(np.flatnonzero((F == v).any(axis=1))[0]) for v in tips_and_middle])
+    bary = np.array([(F[f] == v).astype(float) for f, v in zip(faces, tips_and_middle)])
+    # a landmark not found (-1) is never flagged
+    flags = touching_landmarks(V, F, np.r_[faces, -1], np.r_[bary, np.full((1, 3), np.nan)])
+    assert flags.tolist() == expected + [False]

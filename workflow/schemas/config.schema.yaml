@@ -419,6 +419,9 @@ properties:
           Where at least three body landmarks are usable on both shapes (vit-features, landmarks: pose), the cones
           are three of them: ranked by confidence (the lower of the two shapes'), accepted greedily at tau itself,
           and kept when they pass layout_check; else, or when false, the cones come from the fuzzy matches.
+          A landmark where the body touches itself on either shape (a surface point within 0.04 sqrt(area) in
+          space but 4 times as far along the surface: clasped hands, whose lift may land on the other hand) is
+          never a cone.
           The stage then reads both vit-features artifacts, and its `selection` says landmarks and
           `cone_landmarks_json` which. Distill-map pins each cone of A onto its cone of B, and on TOSCA's
           gorilla -> human pairs the landmarks lie 0.01-0.16 sqrt(area) from their ground-truth images where the

@@ -69,35 +69,6 @@ LAYOUTS = (
 )
 
 
-def landmark_features(V, F, views: dict, params: dict, threads: int, root) -> dict:
-    """The shape's body landmarks and their proximity fields (:mod:`nssm.views.pose`), or empty ones with
-    ``vit_features.landmarks: off`` (and with ``auto`` where the model or its runtime is missing)."""
-    from nssm.views.features import patch_vertex_field
-    from nssm.views.pose import PoseLandmarker, landmark_proximity, no_landmark_arrays, resolve_landmarks, shape_landmarks
-
-    rule, model_path = resolve_landmarks(params, root)
-    gh, gw = (int(views["resolution"]) // int(params["patch_size"]),) * 2
-    if rule == "off":
-        empty = no_landmark_arrays(len(V), len(views["face_id"]), gh, gw)
-        return {"rule": rule, "sha256": "", "n_views": 0, "n_views_posed": 0, "median_score": 0.0,
-                "face": empty["landmark_face"], "bary": empty["landmark_bary"],
-                "confidence": empty["landmark_confidence"], "n_lifts": empty["landmark_lifts"],
-                "usable": empty["landmark_usable"], "vertex": empty["vertex_landmark"], "patch": empty["patch_landmark"]}
-    landmarker = PoseLandmarker(model_path, threads=threads)
-    found = shape_landmarks(V, F, views, landmarker, params)
-    person = found["median_score"] >= params["landmark_min_median_score"]
-    usable = (found["confidence"] >= params["landmark_min_confidence"]) & person
-    if not person:
-        log.info("landmarks: median pose score %.2f < %.2f over %d views: not a person, no landmark used",
-                 found["median_score"], params["landmark_min_median_score"], found["n_views"])
-    vertex = landmark_proximity(V, F, np.where(usable, found["face"], -1), found["bary"], params["landmark_sigma"])
-    patch = patch_vertex_field(V, F, views, vertex, int(params["patch_size"]))
-    return {"rule": rule, "sha256": landmarker.sha256, "n_views": found["n_views"],
-            "n_views_posed": found["n_views_posed"], "median_score": found["median_score"], "face": found["face"], "bary": found["bary"],
-            "confidence": found["confidence"], "n_lifts": found["n_lifts"], "usable": usable, "vertex": vertex,
-            "patch": patch}
-
-
 def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     from nssm.artifact import read_artifact, write_artifact
     from nssm.views.features import (
@@ -109,6 +80,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         resolve_backend,
         wave_kernel_signature,
     )
+    from nssm.views.pose import landmark_fields
 
     views_path, intake_path = inputs["views"], inputs["intake"]
     threads, root = ctx.threads, ctx.repo
@@ -137,7 +109,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         # the surface alignment method compares per-vertex WKS whatever the view backend
         feats["vertex_descriptor"] = wave_kernel_signature(mesh["vertices"], mesh["faces"], params["embedded_n_eigenpairs"],
                                                          params["embedded_n_descriptors"]).astype(np.float32)
-    lm = landmark_features(mesh["vertices"], mesh["faces"], views, params, threads, root)
+    lm = landmark_fields(mesh["vertices"], mesh["faces"], views, params, threads, root)
     empty = np.flatnonzero(~feats["foreground"].any(axis=(1, 2)))
     if len(empty):
         log.warning("%s: %d of %d views have no foreground patch (first: view %d)", views_path, len(empty),

@@ -200,6 +200,36 @@ def shape_landmarks(V, F, views: dict, landmarker: PoseLandmarker, params: dict,
     return out
 
 
+def landmark_fields(V, F, views: dict, params: dict, threads: int, root) -> dict:
+    """What vit-features stores of a shape's body landmarks: :func:`shape_landmarks`, the person gate
+    (``landmark_min_median_score``), the usable ones (``landmark_min_confidence``) and their proximity fields per
+    vertex and per patch; empty ones with ``vit_features.landmarks: off`` (and with ``auto`` where the model or its
+    runtime is missing)."""
+    from nssm.views.features import patch_vertex_field
+
+    rule, model_path = resolve_landmarks(params, root)
+    gh, gw = (int(views["resolution"]) // int(params["patch_size"]),) * 2
+    if rule == "off":
+        empty = no_landmark_arrays(len(V), len(views["face_id"]), gh, gw)
+        return {"rule": rule, "sha256": "", "n_views": 0, "n_views_posed": 0, "median_score": 0.0,
+                "face": empty["landmark_face"], "bary": empty["landmark_bary"],
+                "confidence": empty["landmark_confidence"], "n_lifts": empty["landmark_lifts"],
+                "usable": empty["landmark_usable"], "vertex": empty["vertex_landmark"], "patch": empty["patch_landmark"]}
+    landmarker = PoseLandmarker(model_path, threads=threads)
+    found = shape_landmarks(V, F, views, landmarker, params)
+    person = found["median_score"] >= params["landmark_min_median_score"]
+    usable = (found["confidence"] >= params["landmark_min_confidence"]) & person
+    if not person:
+        log.info("landmarks: median pose score %.2f < %.2f over %d views: not a person, no landmark used",
+                 found["median_score"], params["landmark_min_median_score"], found["n_views"])
+    vertex = landmark_proximity(V, F, np.where(usable, found["face"], -1), found["bary"], params["landmark_sigma"])
+    patch = patch_vertex_field(V, F, views, vertex, int(params["patch_size"]))
+    return {"rule": rule, "sha256": landmarker.sha256, "n_views": found["n_views"],
+            "n_views_posed": found["n_views_posed"], "median_score": found["median_score"], "face": found["face"], "bary": found["bary"],
+            "confidence": found["confidence"], "n_lifts": found["n_lifts"], "usable": usable, "vertex": vertex,
+            "patch": patch}
+
+
 def landmark_proximity(V, F, face: np.ndarray, bary: np.ndarray, sigma: float) -> np.ndarray:
     """``(n, K) float32``: ``exp(-d^2 / (2 (sigma sqrt(area))^2))`` of each vertex's geodesic distance d to
     each landmark (heat method, potpourri3d; from the landmark's nearest corner); 0 for landmarks not found."""

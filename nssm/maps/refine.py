@@ -241,3 +241,36 @@ def transferred_cones(cones_a, VA, vertex_ab, vertex_ba, use_ab: bool) -> np.nda
         return np.asarray(vertex_ab, np.int64)[cones_a]
     images = np.asarray(VA, np.float64)[np.asarray(vertex_ba, np.int64)]  # (n_B, 3)
     return np.array([int(np.argmin(np.linalg.norm(images - VA[c], axis=1))) for c in cones_a], np.int64)
+
+
+def match_disagreement(VA, FA, VB, FB, maps: dict, matches: dict) -> float:
+    """How far a pair of dense maps lies from the fuzzy matches, without ground truth: the median, over the
+    matches in both directions, of the 3D distance between the image of a match's source (its nearest corner)
+    and its target, / sqrt(area) of the target shape.
+
+    ``maps``: the dense-map arrays (``map_ab_face`` ...); ``matches``: lift-matches' ``src_face``, ``src_bary``,
+    ``tgt_face``, ``tgt_bary``. distill-map was fitted to these matches, so a refined map that is better than
+    its start still lies a little farther from them (FAUST: 0.9-1.0 times distill-map's; TOSCA's gorilla_01
+    pairs: up to 1.25 times); a refinement that went astray lies far farther (TOSCA 8_gorilla_03 -> 8_woman_02:
+    2.5 times, Acc 0.084 -> 0.557)."""
+    VA, VB = np.asarray(VA, np.float64), np.asarray(VB, np.float64)
+    FA, FB = np.asarray(FA, np.int64), np.asarray(FB, np.int64)
+    src_face, tgt_face = np.asarray(matches["src_face"], np.int64), np.asarray(matches["tgt_face"], np.int64)
+    src = barycentric_interpolate(VA, FA, src_face, np.asarray(matches["src_bary"], np.float64))
+    tgt = barycentric_interpolate(VB, FB, tgt_face, np.asarray(matches["tgt_bary"], np.float64))
+    src_vertex = FA[src_face, np.argmax(matches["src_bary"], axis=1)]
+    tgt_vertex = FB[tgt_face, np.argmax(matches["tgt_bary"], axis=1)]
+    image_ab = barycentric_interpolate(VB, FB, maps["map_ab_face"][src_vertex], maps["map_ab_bary"][src_vertex])
+    image_ba = barycentric_interpolate(VA, FA, maps["map_ba_face"][tgt_vertex], maps["map_ba_bary"][tgt_vertex])
+    return float(np.median(np.r_[np.linalg.norm(image_ab - tgt, axis=1) / np.sqrt(face_areas(VB, FB).sum()),
+                                 np.linalg.norm(image_ba - src, axis=1) / np.sqrt(face_areas(VA, FA).sum())]))
+
+
+def final_check(before: float, after: float, max_ratio: float, max_increase: float) -> str | None:
+    """Why the refined maps lose to distill-map's (:func:`match_disagreement` ``before`` and ``after``), or
+    None: they lose where they lie more than ``max_ratio`` times as far from the matches *and* more than
+    ``max_increase`` sqrt(area) farther (on near-perfect maps a small absolute rise is a large ratio)."""
+    if after > max_ratio * before and after - before > max_increase:
+        return (f"the refined maps lie {after:.3f} sqrt(area) from the fuzzy matches (median), distill-map's "
+                f"{before:.3f}: more than {max_ratio:g} times and {max_increase:g} farther")
+    return None

@@ -22,7 +22,7 @@ from nssm.cli import Context, StageSpec
 log = logging.getLogger(__name__)
 
 SPEC = StageSpec(
-    id="refine-map", section="refine_map", inputs={"intake_a": "intake artifact of A", "intake_b": "intake artifact of B", "cut_a": "cut-slim artifact of A", "cut_b": "cut-slim artifact of B", "distill": "distill-map artifact of the pair"}, outputs={"out": "refine-map artifact (.h5)"},
+    id="refine-map", section="refine_map", inputs={"intake_a": "intake artifact of A", "intake_b": "intake artifact of B", "cut_a": "cut-slim artifact of A", "cut_b": "cut-slim artifact of B", "distill": "distill-map artifact of the pair", "matches": "lift-matches artifact of the pair (the final check)"}, outputs={"out": "refine-map artifact (.h5)"},
     optional_inputs={"surface_b": "overfit-fB artifact (needed when distill-map ran with surface: neural)",
                      "features_a": "vit-features artifact of A (its body landmarks guide ZoomOut)",
                      "features_b": "vit-features artifact of B"},
@@ -36,7 +36,7 @@ LAYOUTS = (
             "One per pair. ZoomOut (pyFM) guided by distill-map's dense maps (refine_map.start), checked per direction without ground "
             "truth (3D inversions, displacement from our map; nssm.maps.refine), then B laid out again with its cones at the "
             "refined images of A's (attr `relayout_b`) and h distilled afresh with the accepted refined vertex "
-            "correspondences as matches; the final dense maps as in distill-map. Where both directions are rejected, distill-map's maps are copied (attr `refined` false)."
+            "correspondences as matches; the final dense maps as in distill-map. Where both directions are rejected, or the final check finds the refined maps far farther from the fuzzy matches than distill-map's (attr `final_check`), distill-map's maps are kept (attr `refined` false)."
         ),
         fields=DENSE_MAP_FIELDS + (
             Field("zoomout_vertex_ab", "int64", ("n_a",), "ZoomOut's vertex map A -> B (our map's nearest vertex if rejected)"),
@@ -47,7 +47,11 @@ LAYOUTS = (
             Field("h_weights", "float32", ("p",), "parameters of the final h, flattened in module order"),
         ),
         attrs=(
-            ("refined", "true when at least one direction was accepted and h was distilled again"),
+            ("refined", "true when at least one direction was accepted, h was distilled again and the final check passed"),
+            ("final_check", "passed, rejected (why; distill-map's maps kept), nothing refined, or off (refine_map.final_check)"),
+            ("match_disagreement_distill", "median 3D distance of distill-map's maps from the fuzzy matches, / sqrt(area) "
+                                           "(nssm.maps.refine.match_disagreement; absent when nothing was refined)"),
+            ("match_disagreement_refined", "the same for the refined maps"),
             ("accepted_ab", "the A -> B refinement passed the check"),
             ("accepted_ba", "the B -> A refinement passed the check"),
             ("reason_ab", "why (accepted, or what failed)"),
@@ -61,7 +65,7 @@ LAYOUTS = (
             *MAP_STAT_ATTRS,
             ("relayout_b", "B was cut and laid out again with its cones at the refined images of A's, h distilled afresh"),
             ("relayout_reason", "what was done about B's layout, and why"),
-            ("iterations", "iterations of the second distillation (0 when not refined)"),
+            ("iterations", "iterations of the second distillation (0 when nothing was distilled)"),
             ("train_seconds", "seconds of its training loop (0 when not refined)"),
             ("n_refined_matches", "matches it was distilled from"),
             ("zoomout_seconds", "seconds of the spectral part"),
@@ -79,20 +83,15 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
 
     from nssm.artifact import read_artifact, write_artifact
     from nssm.maps.distill import (
-        DENSE_MAP_KEYS,
-        MAP_STATS,
         DistillParams,
         MapNetConfig,
         SurfaceInputError,
         distill,
-        extract_maps,
         map_net_config,
-        map_stats,
         read_cut_side,
         result_arrays,
-        stored_map_net,
     )
-    from nssm.maps.refine import refine_dense_maps, vertex_matches
+    from nssm.maps.refine import final_check, match_disagreement, refine_dense_maps, vertex_matches
     from nssm.views.pose import landmark_names_json
 
     intake_a_path, intake_b_path, cut_a_path, cut_b_path = (inputs[k] for k in ("intake_a", "intake_b", "cut_a", "cut_b"))
@@ -116,7 +115,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     attrs["landmark_columns_json"] = landmark_names_json(columns)
     features = {k: inputs[k] for k in ("features_a", "features_b") if inputs.get(k)}
     inputs = {"intake_a": intake_a_path, "intake_b": intake_b_path, "cut_a": cut_a_path, "cut_b": cut_b_path,
-              "distill": distill_path, **({"surface_b": surface_b_path} if surface_b_path else {}), **features}
+              "distill": distill_path, "matches": inputs["matches"], **({"surface_b": surface_b_path} if surface_b_path else {}), **features}
     relaid, relayout_reason = False, "nothing refined"
     if refined:
         cut_a, art_a = read_cut_side(cut_a_path)
@@ -165,23 +164,25 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         arrays.update(refined_arrays)
         attrs.update(stats, iterations=int(result.iterations), train_seconds=float(result.seconds),
                      n_refined_matches=int(len(matches["src_face"])))
-    elif params["untangle"]:  # distill-map's h, its maps read off again with the folds repaired
-        cut_a, art_a = read_cut_side(cut_a_path)
-        cut_b, art_b = read_cut_side(cut_b_path)
-        cones_b = np.asarray(json.loads(art_b.attrs["cones"]), np.int64)
-        maps = extract_maps(stored_map_net(d), cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
-                            int(art_b["vertex_origin"].max()) + 1, untangle_folds=True)
-        arrays.update({k: maps[k] for k in DENSE_MAP_KEYS + ("mapped_uv_a",)}, h_weights=d["h_weights"])
-        stats = map_stats(maps)
-        attrs.update(stats, iterations=0, train_seconds=0.0, n_refined_matches=0)
-        checkpoint = None
     else:
-        cones_b = np.asarray(json.loads(read_artifact(cut_b_path, "cut-slim", fields=[]).attrs["cones"]), np.int64)
-        for k in DENSE_MAP_KEYS + ("mapped_uv_a", "h_weights"):
-            arrays[k] = d[k]
-        stats = {k: int(d.attrs[k]) for k in MAP_STATS}
+        kept, stats, cones_b = distill_maps(d, cut_a_path, cut_b_path, params["untangle"])
+        arrays.update(kept)
         attrs.update(stats, iterations=0, train_seconds=0.0, n_refined_matches=0)
         checkpoint = None
+    attrs["final_check"] = "off" if not params["final_check"] else "nothing refined"
+    if refined and params["final_check"]:
+        m = read_artifact(inputs["matches"], "lift-matches", fields=["src_face", "src_bary", "tgt_face", "tgt_bary"])
+        before, after = (match_disagreement(VA, FA, VB, FB, maps, m) for maps in (d, arrays))
+        attrs.update(match_disagreement_distill=before, match_disagreement_refined=after)
+        why = final_check(before, after, params["final_check_max_ratio"], params["final_check_max_increase"])
+        attrs["final_check"] = f"rejected: {why}; distill-map's maps kept" if why else "passed"
+        if why:
+            log.warning("refine-map: %s; keeping distill-map's maps", why)
+            refined, relaid = False, False
+            kept, stats, cones_b = distill_maps(d, cut_a_path, cut_b_path, params["untangle"])
+            arrays = {k: v for k, v in arrays.items() if k in ("zoomout_vertex_ab", "zoomout_vertex_ba")} | kept
+            attrs.update(stats)
+            relayout_reason = f"{relayout_reason}; then undone by the final check"
     attrs.update(refined=refined, relayout_b=relaid, relayout_reason=relayout_reason)
     arrays["cones_b"] = cones_b
     attrs["h_config_json"] = json.dumps(result.model_config.__dict__) if refined else d.attrs["h_config_json"]
@@ -192,6 +193,24 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     log.info("refine-map: %s (A->B %s; B->A %s); flipped %d, overlap %d", "refined" if refined else "kept distill-map's maps",
              ref["reason_ab"], ref["reason_ba"], stats["n_flipped"], stats["n_overlap"])
     return attrs
+
+
+def distill_maps(d, cut_a_path, cut_b_path, untangle: bool):
+    """distill-map's maps as refine-map's own: ``(arrays, stats, cones_b)``; with ``untangle`` read off its h
+    again with the folds repaired."""
+    from nssm.artifact import read_artifact
+    from nssm.maps.distill import DENSE_MAP_KEYS, MAP_STATS, extract_maps, map_stats, read_cut_side, stored_map_net
+
+    if untangle:
+        cut_a, art_a = read_cut_side(cut_a_path)
+        cut_b, art_b = read_cut_side(cut_b_path)
+        maps = extract_maps(stored_map_net(d), cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
+                            int(art_b["vertex_origin"].max()) + 1, untangle_folds=True)
+        arrays = {k: maps[k] for k in DENSE_MAP_KEYS + ("mapped_uv_a",)} | {"h_weights": d["h_weights"]}
+        return arrays, map_stats(maps), np.asarray(json.loads(art_b.attrs["cones"]), np.int64)
+    cones_b = np.asarray(json.loads(read_artifact(cut_b_path, "cut-slim", fields=[]).attrs["cones"]), np.int64)
+    return ({k: d[k] for k in DENSE_MAP_KEYS + ("mapped_uv_a", "h_weights")}, {k: int(d.attrs[k]) for k in MAP_STATS},
+            cones_b)
 
 
 def relayout_b(VA, FA, VB, FB, art_a, art_b, ref: dict, matches: dict):

@@ -133,3 +133,40 @@ def test_cones_follow_the_refined_map():
     np.testing.assert_array_equal(transferred_cones(cones, V, shift, inverse, use_ab=True), shift[cones])
     # from B -> A alone: the B vertex whose image is the cone
     np.testing.assert_array_equal(transferred_cones(cones, V, shift, inverse, use_ab=False), shift[cones])
+
+
+def dense_maps(vertex_ab, vertex_ba, FA, FB, n_a, n_b):
+    face_ab, bary_ab = vertex_map_to_dense(vertex_ab, n_b, FB)
+    face_ba, bary_ba = vertex_map_to_dense(vertex_ba, n_a, FA)
+    return {"map_ab_face": face_ab, "map_ab_bary": bary_ab, "map_ba_face": face_ba, "map_ba_bary": bary_ba}
+
+
+def test_match_disagreement_is_zero_on_the_matches_own_map_and_the_reflections_distance_otherwise():
+    from nssm.maps.refine import match_disagreement
+
+    V, F = ellipsoid(2)
+    n = len(V)
+    face, bary = identity_map(n, F)
+    matches = {"src_face": face, "src_bary": bary, "tgt_face": face, "tgt_bary": bary}  # every vertex onto itself
+    identity = np.arange(n)
+    assert match_disagreement(V, F, V, F, dense_maps(identity, identity, F, F, n, n), matches) == pytest.approx(0, abs=1e-12)
+    # the map x -> -x (both directions): each vertex's image lies 2|x| from its match
+    mirrored = np.array([int(np.argmin(np.linalg.norm(V + v, axis=1))) for v in V])
+    expected = np.median(np.linalg.norm(V - V[mirrored], axis=1)) / np.sqrt(
+        0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1).sum())
+    got = match_disagreement(V, F, V, F, dense_maps(mirrored, mirrored, F, F, n, n), matches)
+    assert got == pytest.approx(expected, rel=1e-9) and got > 0.5
+
+
+@pytest.mark.parametrize("before, after, rejected", [
+    (0.09, 0.23, True),    # 2.5 times and 0.14 farther: a refinement gone astray
+    (0.016, 0.025, False),  # 1.6 times but only 0.009 farther: near-perfect maps
+    (0.08, 0.10, False),   # 1.25 times: what a better refined map shows
+])
+def test_final_check_needs_both_the_ratio_and_the_increase(before, after, rejected):
+    from nssm.maps.refine import final_check
+
+    why = final_check(before, after, max_ratio=1.5, max_increase=0.02)
+    assert (why is not None) == rejected
+    if rejected:
+        assert f"{after:.3f}" in why and f"{before:.3f}" in why

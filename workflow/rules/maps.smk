@@ -60,6 +60,7 @@ rule refine_map:
         cut_a=for_side(rules.cut_slim.output.artifact, "A"),
         cut_b=for_side(rules.cut_slim.output.artifact, "B"),
         distill=rules.distill_map.output.artifact,
+        matches=rules.lift_matches.output.artifact,
     output:
         artifact=f"{PAIR_DIR}/refine-map.h5",
     params:
@@ -78,5 +79,6 @@ rule refine_map:
     shell:
         stage_shell(
             "--intake-a {input.intake_a} --intake-b {input.intake_b} --cut-a {input.cut_a} "
-            "--cut-b {input.cut_b} --distill {input.distill} {params.landmark_args} {params.surface_args}"
+            "--cut-b {input.cut_b} --distill {input.distill} --matches {input.matches} {params.landmark_args} "
+            "{params.surface_args}"
         )

@@ -788,6 +788,30 @@ properties:
           sqrt(area) of the target): ZoomOut then found another map than ours, not a refinement of it. With
           start guided, the accepted refinements of 13 FAUST pairs moved 0.02-0.19, about our map's own
           error there, and each was more accurate than our map (bench/results/refine_start_faust_r.md).
+      final_check:
+        type: boolean
+        default: true
+        description: >
+          After the second distillation, keep distill-map's maps instead where the refined ones lie much
+          farther from the pair's fuzzy matches (median 3D distance of each match's source image from its
+          target, both directions, / sqrt(area); nssm.maps.refine.match_disagreement): more than
+          final_check_max_ratio times and final_check_max_increase farther. The artifact records both numbers
+          and the verdict (attr final_check). The per-direction checks (inversions, displacement) pass maps
+          that went astray: TOSCA 8_gorilla_03 -> 8_woman_02 with landmark cones, Acc 0.084 -> 0.557 at 2.5
+          times the disagreement; SHREC'07 241 -> 245 (0.066 -> 0.143) and 62 -> 63 (0.069 -> 0.092) at 1.5-1.6.
+      final_check_max_ratio:
+        type: number
+        minimum: 1
+        default: 1.5
+        description: >
+          See final_check. distill-map was fitted to the matches, so a better refined map still lies a
+          little farther from them: 0.83-1.0 times on 6 FAUST pairs, up to 1.25 on TOSCA, 1.56 on SHREC'07
+          242 -> 245 (Acc 0.028 -> 0.018, kept by final_check_max_increase).
+      final_check_max_increase:
+        type: number
+        minimum: 0
+        default: 0.02
+        description: See final_check (in units of sqrt(area)).
       iterations:
         type: integer
         minimum: 1

@@ -177,6 +177,7 @@ refine_map:
   step: 4
   max_inv_increase: 0.25
   max_displacement: 0.25
+  require_both_directions: true  # one direction rejected: ZoomOut went elsewhere, keep distill-map's maps
   final_check: true           # keep distill-map's maps where the refined ones lie far from the fuzzy matches
   final_check_max_ratio: 1.5
   final_check_max_increase: 0.02

@@ -47,7 +47,8 @@ LAYOUTS = (
             Field("h_weights", "float32", ("p",), "parameters of the final h, flattened in module order"),
         ),
         attrs=(
-            ("refined", "true when at least one direction was accepted, h was distilled again and the final check passed"),
+            ("refined", "true when both directions were accepted (one with refine_map.require_both_directions false), h was "
+                        "distilled again and the final check passed"),
             ("final_check", "passed, rejected (why; distill-map's maps kept), nothing refined, or off (refine_map.final_check)"),
             ("match_disagreement_distill", "median 3D distance of distill-map's maps from the fuzzy matches, / sqrt(area) "
                                            "(nssm.maps.refine.match_disagreement; absent when nothing was refined)"),
@@ -106,7 +107,11 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     map_ba = (d["map_ba_face"], d["map_ba_bary"])
     landmarks, columns = shared_landmark_fields(inputs.get("features_a"), inputs.get("features_b"), len(VA), len(VB))
     ref = refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, refine_params(params), landmarks)
-    refined = bool(ref["accepted_ab"] or ref["accepted_ba"])
+    accepted = (bool(ref["accepted_ab"]), bool(ref["accepted_ba"]))
+    refined = all(accepted) if params["require_both_directions"] else any(accepted)
+    if any(accepted) and not refined:
+        log.warning("refine-map: only one direction passed the check (A->B %s; B->A %s): keeping distill-map's maps "
+                    "(refine_map.require_both_directions)", ref["reason_ab"], ref["reason_ba"])
     arrays = {"zoomout_vertex_ab": ref["vertex_ab"], "zoomout_vertex_ba": ref["vertex_ba"]}
     attrs = {k: ref[k] for k in ("accepted_ab", "accepted_ba", "reason_ab", "reason_ba", "inv_ab_before",
                                  "inv_ab_after", "inv_ba_before", "inv_ba_after", "displacement_ab",

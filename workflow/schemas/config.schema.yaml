@@ -788,6 +788,17 @@ properties:
           sqrt(area) of the target): ZoomOut then found another map than ours, not a refinement of it. With
           start guided, the accepted refinements of 13 FAUST pairs moved 0.02-0.19, about our map's own
           error there, and each was more accurate than our map (bench/results/refine_start_faust_r.md).
+      require_both_directions:
+        type: boolean
+        default: true
+        description: >
+          Refine only where both directions pass the per-direction check; where one fails, keep distill-map's
+          maps (false: distil from the direction that passed). Where one direction moved too far, the other
+          was no refinement either: of the 11 pairs measured with one direction rejected (SHREC'07 241 -> 245,
+          TOSCA 8_gorilla_03 -> 8_woman_02..05 before and after the landmark cones), distilling from the
+          other direction made 8 worse (0.066 -> 0.143 on 241 -> 245, 0.084 -> 0.557 on 8_woman_02) and 3
+          better (0.245 -> 0.171 the most), those 3 all with cones from the fuzzy matches (before the landmark
+          cones), every one of the 6 with landmark cones worse.
       final_check:
         type: boolean
         default: true

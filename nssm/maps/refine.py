@@ -250,8 +250,8 @@ def match_disagreement(VA, FA, VB, FB, maps: dict, matches: dict) -> float:
 
     ``maps``: the dense-map arrays (``map_ab_face`` ...); ``matches``: lift-matches' ``src_face``, ``src_bary``,
     ``tgt_face``, ``tgt_bary``. distill-map was fitted to these matches, so a refined map that is better than
-    its start still lies a little farther from them (FAUST: 0.9-1.0 times distill-map's; TOSCA's gorilla_01
-    pairs: up to 1.25 times); a refinement that went astray lies far farther (TOSCA 8_gorilla_03 -> 8_woman_02:
+    its start may still lie a little farther from them (FAUST: 0.82-1.07 times distill-map's; TOSCA's gorilla_01
+    pairs: 1.13-1.39 times); a refinement that went astray lies far farther (TOSCA 8_gorilla_03 -> 8_woman_02:
     2.5 times, Acc 0.084 -> 0.557)."""
     VA, VB = np.asarray(VA, np.float64), np.asarray(VB, np.float64)
     FA, FB = np.asarray(FA, np.int64), np.asarray(FB, np.int64)

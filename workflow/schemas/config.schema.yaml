@@ -809,15 +809,16 @@ properties:
           final_check_max_ratio times and final_check_max_increase farther. The artifact records both numbers
           and the verdict (attr final_check). The per-direction checks (inversions, displacement) pass maps
           that went astray: TOSCA 8_gorilla_03 -> 8_woman_02 with landmark cones, Acc 0.084 -> 0.557 at 2.5
-          times the disagreement; SHREC'07 241 -> 245 (0.066 -> 0.143) and 62 -> 63 (0.069 -> 0.092) at 1.5-1.6.
+          times the disagreement; SHREC'07 62 -> 63 (0.069 -> 0.092) at 1.56.
       final_check_max_ratio:
         type: number
         minimum: 1
         default: 1.5
         description: >
           See final_check. distill-map was fitted to the matches, so a better refined map still lies a
-          little farther from them: 0.83-1.0 times on 6 FAUST pairs, up to 1.25 on TOSCA, 1.56 on SHREC'07
-          242 -> 245 (Acc 0.028 -> 0.018, kept by final_check_max_increase).
+          little farther from them: 0.82-1.07 times on 6 FAUST pairs, 1.13-1.39 on TOSCA's gorilla_01 pairs, 1.53
+          on SHREC'07 242 -> 245 (Acc 0.028 -> 0.018, kept by final_check_max_increase);
+          bench/results/checks_<dataset>.md.
       final_check_max_increase:
         type: number
         minimum: 0

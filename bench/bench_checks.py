@@ -1,0 +1,130 @@
+"""Cone selection and refine-map's checks, judged by the ground truth, on a finished results folder.
+
+For each pair of the chosen rows:
+
+* **cones** (``--cones``): the geodesic distance (heat method, / sqrt(area of B)) between each stored cone of B and
+  the ground truth's image of its cone of A, for the stored cone-selection artifact (body landmarks where
+  ``selection`` is landmarks) and for the cones the fuzzy matches alone give (``select_cones`` in-process,
+  without the landmarks, the stage's layout check and thresholds);
+* **refine-map's decisions**: which ZoomOut directions passed its per-direction check, the final check's
+  numbers (``nssm.maps.refine.match_disagreement`` of distill-map's and of refine-map's maps, recomputed from the
+  stored maps, so older artifacts are scored too) and its verdict under the current config, beside the Acc of
+  distill-map's and of refine-map's maps (``evaluate-nssm_distill``, ``evaluate-nssm``).
+
+    python bench/bench_checks.py --dataset tosca_noniso --rows 0-3,46-49 --results /tmp/T --cones --out bench/results/checks_tosca_noniso.md
+
+No timing is recorded, so the load does not matter.
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from benchlib import REPO, command_line, commit, dev_rows, publish
+
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "bench"))
+
+
+def cone_errors(VA, VB, FB, gx, gy, cones_a, cones_b, sqrt_area_b) -> np.ndarray:
+    """Geodesic distance on B between each cone of B and the ground truth's image of the cone of A."""
+    from scipy.spatial import cKDTree
+
+    from nssm.geometry.geodesics import GeodesicSolver
+
+    _, j = cKDTree(VA[gx]).query(VA[np.asarray(cones_a)])
+    solver = GeodesicSolver(VB, FB)
+    return np.array([solver.field(int(gy[k]))[int(c)] for k, c in zip(j, cones_b)]) / sqrt_area_b
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--dataset", required=True)
+    ap.add_argument("--rows", required=True, help="0-based rows of the pair list: 0-16 or 0,3,7")
+    ap.add_argument("--results", type=Path, required=True, help="the results folder of a finished run")
+    ap.add_argument("--cones", action="store_true", help="also score the cones (needs vit-features with landmarks)")
+    ap.add_argument("--out", type=Path)
+    args = ap.parse_args()
+
+    import h5py
+    from bench_up_match import ground_truth_ids
+
+    from nssm.artifact import read_artifact
+    from nssm.config import stage_params
+    from nssm.maps.refine import final_check, match_disagreement
+    from nssm.param.cones import select_cones
+    from nssm.param.square import layout_check
+
+    cfg, entry, chosen = dev_rows(args.dataset, args.rows)
+    cone_params = stage_params(cfg, "cone_selection", args.dataset)
+    refine_params = stage_params(cfg, "refine_map", args.dataset)
+    base = args.results / args.dataset
+    lines = [f"# Cones and refine-map's checks on {args.dataset}, rows {args.rows}", "",
+             f"`{command_line()}` at commit {commit()}.", "",
+             __doc__.split("\n\n")[1].replace("\n", " "), "",
+             f"Final check: rejected where refined > {refine_params['final_check_max_ratio']:g} x distill-map's and more "
+             f"than {refine_params['final_check_max_increase']:g} farther; require_both_directions: "
+             f"{refine_params['require_both_directions']}.", ""]
+    header = ["row", "half", "pair"]
+    if args.cones:
+        header += ["selection (landmarks)", "stored cones' error", "matches' cones' error"]
+    header += ["A -> B / B -> A passed", "disagreement distill / refined (ratio)", "verdict now", "Acc distill / refined"]
+    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    stored_all, matches_all = [], []
+    for row, half, src, tgt in chosen:
+        shapes, pair = base / "shapes", base / "pairs" / src / tgt
+        ia, ib = (read_artifact(shapes / s / "intake.h5", "intake") for s in (src, tgt))
+        VA, FA, VB, FB = ia["vertices"], ia["faces"], ib["vertices"], ib["faces"]
+        cells = [str(row), half, f"{src} -> {tgt}"]
+        m = read_artifact(pair / "lift-matches.h5", "lift-matches")
+        if args.cones:
+            x_ids, y_ids = ground_truth_ids(args.dataset, Path(entry["root"]), src, tgt)
+            gx, gy = ia["vertex_from_input"][x_ids], ib["vertex_from_input"][y_ids]
+            ok = (gx >= 0) & (gy >= 0)
+            gx, gy = gx[ok], gy[ok]
+            sqrt_area = float(np.sqrt(ib.attrs["area"]))
+            c = read_artifact(pair / "cone-selection.h5", "cone-selection")
+            stored = cone_errors(VA, VB, FB, gx, gy, c["vertices_a"], c["vertices_b"], sqrt_area)
+
+            def both_laid_out(cones_a, cones_b, centre):
+                reasons = [why for mesh, cones in (((VA, FA), cones_a), ((VB, FB), cones_b))
+                           if (why := layout_check(mesh[0], mesh[1], cones, centre))]
+                return "; ".join(reasons) or None
+
+            plain = select_cones(VA, FA, VB, FB, m["src_face"], m["tgt_face"], n_cones=cone_params["n_cones"],
+                                 tau=cone_params["tau"], tau_step=cone_params["tau_step"], tau_min=cone_params["tau_min"],
+                                 layout_check=both_laid_out if cone_params["layout_check"] else None)
+            from_matches = cone_errors(VA, VB, FB, gx, gy, plain.vertices_a, plain.vertices_b, sqrt_area)
+            stored_all += list(stored)
+            matches_all += list(from_matches)
+            names = ", ".join(json.loads(c.attrs.get("cone_landmarks_json", "[]")))
+            cells += [f"{c.attrs['selection'].split(' ')[0]} ({names})" if names else c.attrs["selection"].split(" ")[0],
+                      " ".join(f"{e:.3f}" for e in stored), " ".join(f"{e:.3f}" for e in from_matches)]
+        d = read_artifact(pair / "distill-map.h5", "distill-map")
+        r = read_artifact(pair / "refine-map.h5", "refine-map")
+        passed = (bool(r.attrs["accepted_ab"]), bool(r.attrs["accepted_ba"]))
+        before, after = (match_disagreement(VA, FA, VB, FB, maps, m) for maps in (d, r))
+        if not any(passed) or (refine_params["require_both_directions"] and not all(passed)):
+            verdict = "distill-map's (directions)"
+        else:
+            verdict = ("distill-map's (final check)" if final_check(before, after, refine_params["final_check_max_ratio"],
+                                                                     refine_params["final_check_max_increase"])
+                       else "refined")
+        acc = [float(h5py.File(pair / f"evaluate-{method}.h5", "r").attrs["acc"]) for method in ("nssm_distill", "nssm")]
+        cells += [" / ".join("yes" if p else "no" for p in passed), f"{before:.3f} / {after:.3f} ({after / before:.2f})",
+                  verdict, f"{acc[0]:.3f} / {acc[1]:.3f}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    if args.cones:
+        lines += ["", f"Cone errors over the {len(chosen)} pairs: stored mean {np.mean(stored_all):.3f} (range "
+                  f"{np.min(stored_all):.3f}-{np.max(stored_all):.3f}), from the matches mean {np.mean(matches_all):.3f} "
+                  f"(range {np.min(matches_all):.3f}-{np.max(matches_all):.3f})."]
+    lines += ["", "Acc refined is what refine-map stored: where the verdict now differs from what its artifact did, "
+              "the table's Acc is of the older decision."]
+    publish(lines, args.out)
+
+
+if __name__ == "__main__":
+    main()

@@ -7,8 +7,8 @@ For each pair of the chosen rows:
   ``selection`` is landmarks) and for the cones the fuzzy matches alone give (``select_cones`` in-process,
   without the landmarks, the stage's layout check and thresholds);
 * **refine-map's decisions**: which ZoomOut directions passed its per-direction check, the final check's
-  numbers (``nssm.maps.refine.match_disagreement`` of distill-map's and of refine-map's maps, recomputed from the
-  stored maps, so older artifacts are scored too) and its verdict under the current config, beside the Acc of
+  numbers (``nssm.maps.refine.match_disagreement`` of distill-map's and of refine-map's maps: the artifact's own where
+  its final check ran, else recomputed from the stored maps, so older artifacts are scored too) and its verdict under the current config, beside the Acc of
   distill-map's and of refine-map's maps (``evaluate-nssm_distill``, ``evaluate-nssm``).
 
     python bench/bench_checks.py --dataset tosca_noniso --rows 0-3,46-49 --results /tmp/T --cones --out bench/results/checks_tosca_noniso.md
@@ -106,7 +106,10 @@ def main() -> None:
         d = read_artifact(pair / "distill-map.h5", "distill-map")
         r = read_artifact(pair / "refine-map.h5", "refine-map")
         passed = (bool(r.attrs["accepted_ab"]), bool(r.attrs["accepted_ba"]))
-        before, after = (match_disagreement(VA, FA, VB, FB, maps, m) for maps in (d, r))
+        if "match_disagreement_refined" in r.attrs:  # the final check ran: its own numbers (a rejection stores distill's maps)
+            before, after = float(r.attrs["match_disagreement_distill"]), float(r.attrs["match_disagreement_refined"])
+        else:
+            before, after = (match_disagreement(VA, FA, VB, FB, maps, m) for maps in (d, r))
         if not any(passed) or (refine_params["require_both_directions"] and not all(passed)):
             verdict = "distill-map's (directions)"
         else:

@@ -93,6 +93,7 @@ vit_features:
   landmark_min_visibility: 0.5
   landmark_agree_radius: 0.1
   landmark_min_confidence: 0.5
+  landmark_turns: true     # also read the crops turned by 90/180/270 degrees; kept where more landmarks are usable (a person lying down)
   landmark_sigma: 0.15
 
 align:

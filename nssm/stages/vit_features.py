@@ -64,6 +64,7 @@ LAYOUTS = (
             ("landmark_views", "near-upright views the pose model ran on"),
             ("landmark_views_posed", "of those, views whose pose score reached landmark_min_score"),
             ("landmark_median_score", "median pose score over those views (below landmark_min_median_score: no landmark usable)"),
+            ("landmark_views_turned", "views whose crop the model read turned (landmark_turns; 0: all upright)"),
         ),
     ),
 )
@@ -139,7 +140,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         attrs={"backend": backend, "foreground_rule": rule, "patch_size": int(params["patch_size"]),
                "grid_h": int(gh), "grid_w": int(gw), "n_yaw": int(views["n_yaw"]), "n_roll": int(views["n_roll"]),
                "landmarks": lm["rule"], "landmark_model_sha256": lm["sha256"], "landmark_views": lm["n_views"],
-               "landmark_views_posed": lm["n_views_posed"], "landmark_median_score": lm["median_score"]},
+               "landmark_views_posed": lm["n_views_posed"], "landmark_median_score": lm["median_score"],
+               "landmark_views_turned": lm["n_turned"]},
         code_fingerprint=ctx.fingerprint,
         clock=ctx.clock,
     )

@@ -85,11 +85,13 @@ class PoseLandmarker:
             raise PoseError(f"{path}: outputs {sorted(outputs)} lack (1, 195) landmarks and (1, 1) presence")
         self._landmarks, self._score = outputs[(1, 195)], outputs[(1, 1)]
 
-    def detect(self, rgb: np.ndarray, foreground: np.ndarray, margin: float = 1.25):
+    def detect(self, rgb: np.ndarray, foreground: np.ndarray, margin: float = 1.25, quarter_turns: int = 0):
         """``rgb (h,w,3) uint8`` and its ``foreground (h,w) bool`` -> ``(pixels (33,2) x right / y down,
         visibility (33,), presence (33,), pose score)``, probabilities in [0,1]; None without foreground.
 
-        The crop is the silhouette's bounding square scaled by ``margin``, resampled bilinearly to 256 px."""
+        The crop is the silhouette's bounding square scaled by ``margin``, resampled bilinearly to 256 px, and
+        turned by ``quarter_turns`` x 90 degrees: the model finds a person lying in the image only in a crop that
+        stands them up."""
         from PIL import Image
 
         rows, cols = np.nonzero(foreground)
@@ -98,13 +100,29 @@ class PoseLandmarker:
         cy, cx = (rows.min() + rows.max() + 1) / 2.0, (cols.min() + cols.max() + 1) / 2.0
         side = max(rows.max() - rows.min() + 1, cols.max() - cols.min() + 1) * margin
         x0, y0 = cx - side / 2.0, cy - side / 2.0
-        crop = Image.fromarray(np.ascontiguousarray(rgb)).transform(
-            (INPUT_SIZE, INPUT_SIZE), Image.Transform.EXTENT, (x0, y0, x0 + side, y0 + side), Image.Resampling.BILINEAR)
+        image = Image.fromarray(np.ascontiguousarray(rgb))
+        scale = side / INPUT_SIZE
+        if quarter_turns % 4 == 0:
+            crop = image.transform((INPUT_SIZE, INPUT_SIZE), Image.Transform.EXTENT, (x0, y0, x0 + side, y0 + side),
+                                   Image.Resampling.BILINEAR)
+            to_image = None
+        else:
+            angle = 0.5 * np.pi * (quarter_turns % 4)
+            turn = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+            # image point = centre + turn (scale q - side/2) for the crop's pixel q
+            to_image = scale * turn
+            offset = np.array([cx, cy]) - turn @ np.array([side / 2.0, side / 2.0])
+            crop = image.transform((INPUT_SIZE, INPUT_SIZE), Image.Transform.AFFINE,
+                                   (to_image[0, 0], to_image[0, 1], offset[0], to_image[1, 0], to_image[1, 1], offset[1]),
+                                   Image.Resampling.BILINEAR)
         self.interpreter.set_tensor(self._input, (np.asarray(crop, np.float32) / 255.0)[None])
         self.interpreter.invoke()
         raw = self.interpreter.get_tensor(self._landmarks).reshape(39, 5)[:33].astype(np.float64)
         score = float(self.interpreter.get_tensor(self._score).ravel()[0])
-        pixels = raw[:, :2] * (side / INPUT_SIZE) + np.array([x0, y0])
+        if to_image is None:
+            pixels = raw[:, :2] * scale + np.array([x0, y0])
+        else:
+            pixels = raw[:, :2] @ to_image.T + offset
         return pixels, _sigmoid(raw[:, 3]), _sigmoid(raw[:, 4]), score
 
 
@@ -129,22 +147,111 @@ def weighted_medoid(points: np.ndarray, weights: np.ndarray) -> int:
     return int(np.argmin(d @ weights))
 
 
+def _view_lifts(V, F, views: dict, v: int, landmarker: PoseLandmarker, params: dict, quarter_turns: int):
+    """One view's detection: ``(pose score, {slot: (face, bary, xyz, weight)})``; the dict is empty where the
+    model sees no foreground or scores the view below ``landmark_min_score``."""
+    from nssm.views.render import lift_pixels
+
+    face_id = np.asarray(views["face_id"][v])
+    found = landmarker.detect(views["rgb"][v], face_id >= 0, quarter_turns=quarter_turns)
+    if found is None:
+        return 0.0, {}
+    pixels, visibility, presence, score = found
+    if score < params["landmark_min_score"]:
+        return score, {}
+    resolution = int(views["resolution"])
+    slots, snapped = [], []
+    for slot, k in enumerate(USED):
+        if visibility[k] < params["landmark_min_visibility"]:
+            continue
+        pixel = _snap_to_foreground(pixels[k], face_id, radius=max(2, resolution // 64))
+        if pixel is not None:
+            slots.append(slot)
+            snapped.append(pixel)
+    lifts = {}
+    if slots:
+        faces, barys = lift_pixels(V, F, views["rotation"][v], face_id, np.array(snapped), resolution,
+                                   views["yfov_deg"], views["camera_distance"])
+        for slot, face, bary in zip(slots, faces, barys):
+            if face >= 0:
+                k = USED[slot]
+                xyz = np.einsum("j,jd->d", bary, V[F[face]])
+                lifts[slot] = (int(face), bary, xyz, float(visibility[k] * presence[k]))
+    return score, lifts
+
+
+def _agreement(a: dict, b: dict, radius: float) -> int:
+    """How many landmarks two views' lifts put within ``radius`` of each other."""
+    return sum(int(np.linalg.norm(a[s][2] - b[s][2]) <= radius) for s in a.keys() & b.keys())
+
+
+def choose_turns(candidates: list, radius: float, rounds: int = 2) -> list:
+    """Per view, the crop turn whose lifts agree best with the other views': ``candidates[v][t]`` is view v's
+    lifts under turn t (a dict as :func:`_view_lifts` gives); returns one turn per view (0 on ties).
+
+    The first round counts, for each candidate, the landmarks on which it agrees with the best-agreeing turn of
+    every other view; later rounds compare with the other views' chosen turns only. A wrong turn's landmarks
+    scatter over the body, the right turns' fall together, so the right ones gather the most agreement."""
+    n = len(candidates)
+    support = [[sum(max(_agreement(c, other, radius) for other in candidates[w]) for w in range(n) if w != v)
+                for c in candidates[v]] for v in range(n)]
+    chosen = [int(np.argmax(s)) for s in support]
+    for _ in range(rounds - 1):
+        chosen = [int(np.argmax([sum(_agreement(c, candidates[w][chosen[w]], radius) for w in range(n) if w != v)
+                                 for c in candidates[v]])) for v in range(n)]
+    return chosen
+
+
+def _landmarks_from_lifts(per_view: list, sqrt_area: float, agree_radius: float) -> dict:
+    """The weighted medoid of each landmark's lifts over the views and its confidence (see
+    :func:`shape_landmarks`)."""
+    K = len(USED)
+    out = {"face": np.full(K, -1, np.int64), "bary": np.full((K, 3), np.nan), "xyz": np.full((K, 3), np.nan),
+           "confidence": np.zeros(K), "n_lifts": np.zeros(K, np.int64)}
+    for slot in range(K):
+        samples = [lifts[slot] for lifts in per_view if slot in lifts]
+        if not samples:
+            continue
+        xyz = np.array([s[2] for s in samples])
+        w = np.array([s[3] for s in samples])
+        m = weighted_medoid(xyz, w)
+        near = np.linalg.norm(xyz - xyz[m], axis=1) <= agree_radius * sqrt_area
+        out["face"][slot], out["bary"][slot], out["xyz"][slot] = samples[m][0], samples[m][1], xyz[m]
+        out["confidence"][slot] = float(w[near].sum() / w.sum()) * min(1.0, len(samples) / 3.0)
+        out["n_lifts"][slot] = len(samples)
+    return out
+
+
+def n_usable(found: dict, params: dict) -> int:
+    """Landmarks that pass the person gate and the confidence floor (what vit-features marks usable)."""
+    if found["median_score"] < params["landmark_min_median_score"]:
+        return 0
+    return int((found["confidence"] >= params["landmark_min_confidence"]).sum())
+
+
 def shape_landmarks(V, F, views: dict, landmarker: PoseLandmarker, params: dict, progress: bool = True) -> dict:
     """Body landmarks of one shape from its render-views arrays (see the module docstring).
 
     ``params``: ``landmark_max_roll_deg`` (views used: the yaw x roll grid's rolls within this of upright),
     ``landmark_min_score`` (a view counts when the pose score is at least this), ``landmark_min_visibility``,
-    ``landmark_agree_radius`` (in sqrt(area) units). Returns ``face (K,) int64`` (-1 where no view saw it),
-    ``bary (K,3)``, ``xyz (K,3)``, ``confidence (K,)``, ``n_lifts (K,) int64`` for the :data:`USED`
-    landmarks, ``n_views`` / ``n_views_posed`` (views run / with a pose score above the minimum) and
-    ``median_score``, the median pose score over the views run (a person: 0.97-1.0 on FAUST and TOSCA's humans
-    and gorillas; 0.0-0.74 on SHREC'07's glasses, airplane, hand, plier, bird, teddy, fish and armadillo and on
-    the toy creatures, whose single views can still score high).
+    ``landmark_agree_radius`` (in sqrt(area) units), ``landmark_turns`` (see below). Returns ``face (K,) int64``
+    (-1 where no view saw it), ``bary (K,3)``, ``xyz (K,3)``, ``confidence (K,)``, ``n_lifts (K,) int64`` for
+    the :data:`USED` landmarks, ``n_views`` / ``n_views_posed`` (views run / with a pose score above the
+    minimum), ``median_score``, the median pose score over the views run (a person: 0.97-1.0 on FAUST and
+    TOSCA's humans and gorillas; 0.0-0.74 on SHREC'07's glasses, airplane, hand, plier, bird, teddy, fish and
+    armadillo and on the toy creatures, whose single views can still score high), and ``n_turned``.
+
+    With ``landmark_turns`` on, the model also reads every crop turned by 90, 180 and 270 degrees, each view
+    keeps the turn :func:`choose_turns` picks, and that result replaces the upright one where it has more usable
+    landmarks (:func:`n_usable`). Why: a person lying down (TOSCA's woman_06) lies across every view of the yaw
+    circle; the model, given her sideways, scores most views 0.9-1.0 yet puts the landmarks 0.2-0.5 sqrt(area)
+    off, and none reaches the confidence floor; stood up by the right turn, the same views put them 0.05-0.15
+    off. On the 47 FAUST, SHREC'19 and TOSCA shapes tried, every one standing, sitting or crouching upright kept
+    its upright result. ``n_turned``: views whose chosen turn is not 0 (0 where the upright result was kept).
     """
     from tqdm import tqdm
 
     from nssm.geometry.triangles import face_areas
-    from nssm.views.render import lift_pixels
 
     V, F = np.asarray(V, np.float64), np.asarray(F, np.int64)
     n_roll = int(views["n_roll"])
@@ -153,51 +260,31 @@ def shape_landmarks(V, F, views: dict, landmarker: PoseLandmarker, params: dict,
     upright = np.flatnonzero((roll_index >= 0)
                              & (np.abs(rolls[np.clip(roll_index, 0, n_roll - 1)]) <= params["landmark_max_roll_deg"]))
     sqrt_area = float(np.sqrt(face_areas(V, F).sum()))
-    resolution = int(views["resolution"])
-    lifts = [[] for _ in USED]  # per landmark: (face, bary, xyz, weight)
-    n_posed, scores = 0, []
-    for v in tqdm(upright, desc="pose landmarks", unit="view", disable=not progress):
-        face_id = np.asarray(views["face_id"][v])
-        found = landmarker.detect(views["rgb"][v], face_id >= 0)
-        scores.append(0.0 if found is None else found[3])
-        if found is None or found[3] < params["landmark_min_score"]:
-            continue
-        n_posed += 1
-        pixels, visibility, presence, _ = found
-        slots, snapped = [], []
-        for slot, k in enumerate(USED):
-            if visibility[k] < params["landmark_min_visibility"]:
-                continue
-            pixel = _snap_to_foreground(pixels[k], face_id, radius=max(2, resolution // 64))
-            if pixel is not None:
-                slots.append(slot)
-                snapped.append(pixel)
-        if not slots:
-            continue
-        faces, barys = lift_pixels(V, F, views["rotation"][v], face_id, np.array(snapped), resolution,
-                                   views["yfov_deg"], views["camera_distance"])
-        for slot, face, bary in zip(slots, faces, barys):
-            if face < 0:
-                continue
-            k = USED[slot]
-            xyz = np.einsum("j,jd->d", bary, V[F[face]])
-            lifts[slot].append((int(face), bary, xyz, float(visibility[k] * presence[k])))
-    K = len(USED)
-    out = {"face": np.full(K, -1, np.int64), "bary": np.full((K, 3), np.nan), "xyz": np.full((K, 3), np.nan),
-           "confidence": np.zeros(K), "n_lifts": np.zeros(K, np.int64)}
-    for slot, samples in enumerate(lifts):
-        if not samples:
-            continue
-        xyz = np.array([s[2] for s in samples])
-        w = np.array([s[3] for s in samples])
-        m = weighted_medoid(xyz, w)
-        near = np.linalg.norm(xyz - xyz[m], axis=1) <= params["landmark_agree_radius"] * sqrt_area
-        out["face"][slot], out["bary"][slot], out["xyz"][slot] = samples[m][0], samples[m][1], xyz[m]
-        out["confidence"][slot] = float(w[near].sum() / w.sum()) * min(1.0, len(samples) / 3.0)
-        out["n_lifts"][slot] = len(samples)
-    out["n_views"], out["n_views_posed"] = int(len(upright)), int(n_posed)
-    out["median_score"] = float(np.median(scores)) if scores else 0.0
-    return out
+    agree = params["landmark_agree_radius"]
+    first = [_view_lifts(V, F, views, v, landmarker, params, 0)
+             for v in tqdm(upright, desc="pose landmarks", unit="view", disable=not progress)]
+
+    def result(per_view):
+        out = _landmarks_from_lifts([lifts for _, lifts in per_view], sqrt_area, agree)
+        scores = [score for score, _ in per_view]
+        out["n_views"], out["n_views_posed"] = int(len(upright)), int(sum(score >= params["landmark_min_score"]
+                                                                        for score, _ in per_view))
+        out["median_score"] = float(np.median(scores)) if scores else 0.0
+        return out
+
+    out = result(first)
+    out["n_turned"] = 0
+    if not params["landmark_turns"] or not len(upright):
+        return out
+    turned = [[first[i]] + [_view_lifts(V, F, views, v, landmarker, params, t) for t in (1, 2, 3)]
+              for i, v in enumerate(tqdm(upright, desc="pose landmarks, turned crops", unit="view",
+                                         disable=not progress))]
+    turns = choose_turns([[lifts for _, lifts in c] for c in turned], agree * sqrt_area)
+    second = result([c[t] for c, t in zip(turned, turns)])
+    second["n_turned"] = int(np.count_nonzero(turns))
+    log.info("landmarks: %d usable upright, %d with turned crops (%d of %d views turned)", n_usable(out, params),
+             n_usable(second, params), second["n_turned"], len(upright))
+    return second if n_usable(second, params) > n_usable(out, params) else out
 
 
 def landmark_fields(V, F, views: dict, params: dict, threads: int, root) -> dict:
@@ -211,7 +298,7 @@ def landmark_fields(V, F, views: dict, params: dict, threads: int, root) -> dict
     gh, gw = (int(views["resolution"]) // int(params["patch_size"]),) * 2
     if rule == "off":
         empty = no_landmark_arrays(len(V), len(views["face_id"]), gh, gw)
-        return {"rule": rule, "sha256": "", "n_views": 0, "n_views_posed": 0, "median_score": 0.0,
+        return {"rule": rule, "sha256": "", "n_views": 0, "n_views_posed": 0, "median_score": 0.0, "n_turned": 0,
                 "face": empty["landmark_face"], "bary": empty["landmark_bary"],
                 "confidence": empty["landmark_confidence"], "n_lifts": empty["landmark_lifts"],
                 "usable": empty["landmark_usable"], "vertex": empty["vertex_landmark"], "patch": empty["patch_landmark"]}
@@ -225,7 +312,8 @@ def landmark_fields(V, F, views: dict, params: dict, threads: int, root) -> dict
     vertex = landmark_proximity(V, F, np.where(usable, found["face"], -1), found["bary"], params["landmark_sigma"])
     patch = patch_vertex_field(V, F, views, vertex, int(params["patch_size"]))
     return {"rule": rule, "sha256": landmarker.sha256, "n_views": found["n_views"],
-            "n_views_posed": found["n_views_posed"], "median_score": found["median_score"], "face": found["face"], "bary": found["bary"],
+            "n_views_posed": found["n_views_posed"], "median_score": found["median_score"],
+            "n_turned": found["n_turned"], "face": found["face"], "bary": found["bary"],
             "confidence": found["confidence"], "n_lifts": found["n_lifts"], "usable": usable, "vertex": vertex,
             "patch": patch}
 

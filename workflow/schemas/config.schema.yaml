@@ -301,6 +301,14 @@ properties:
         maximum: 1
         default: 0.5
         description: Landmarks below this confidence are not used (recorded as landmark_usable false).
+      landmark_turns:
+        type: boolean
+        default: true
+        description: >-
+          Run the pose model also on every view's crop turned by 90, 180 and 270 degrees, keep per view the turn whose
+          landmarks agree best with the other views', and use that where it gives more usable landmarks than the upright
+          crops (a person lying down lies across every view: TOSCA's woman_06 gets 0 usable upright, 9 turned;
+          nssm.views.pose.shape_landmarks). About 4 s more per shape.
       landmark_sigma:
         type: number
         exclusiveMinimum: 0

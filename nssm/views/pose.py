@@ -11,6 +11,8 @@ silhouette's bounding square (the crop MediaPipe's own detector would give an up
 landmark the model calls visible is lifted to the surface through the face-id buffer, and the landmark is
 the weighted medoid of its lifts over the views (a view that swaps left and right is outvoted). Its
 confidence is the weighted share of lifts within ``agree_radius`` of the medoid.
+A person lying down lies across every view of the yaw circle; the model reads each crop turned by a
+quarter turn too, and each view keeps the turn the other views agree with (:func:`choose_turns`).
 
 What the pipeline uses (:func:`landmark_proximity`): per vertex, a Gaussian of the geodesic distance to each
 landmark, a descriptor that says "near the left wrist" on both shapes of a pair however differently they

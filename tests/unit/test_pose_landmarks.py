@@ -7,6 +7,7 @@ from nssm.config import section_defaults
 from nssm.views.pose import (
     LANDMARK_NAMES,
     USED,
+    choose_turns,
     landmark_block,
     landmark_names_json,
     landmark_proximity,
@@ -26,6 +27,27 @@ def test_the_medoid_follows_the_weighted_majority():
     points = np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [5, 0, 0], [5.1, 0, 0]], float)
     assert weighted_medoid(points, np.ones(5)) in (0, 1, 2)  # a view that swapped left and right is outvoted
     assert weighted_medoid(points, np.array([1, 1, 1, 10, 10.0])) in (3, 4)
+
+
+def test_each_view_keeps_the_turn_the_other_views_agree_with():
+    """Eight views, four crop turns each: under the right turn (random per view) a view's lifts lie within 0.02
+    of ten fixed points, under the others anywhere in the unit cube; the right turn is chosen in every view,
+    and a view whose turns all agree equally keeps turn 0."""
+    rng = np.random.default_rng(3)
+    truth = rng.uniform(size=(10, 3))
+    right = rng.integers(0, 4, size=8)
+
+    def lifts(points, slots):
+        return {int(s): (0, None, points[s], 1.0) for s in slots}
+
+    candidates = []
+    for v in range(8):
+        slots = rng.choice(10, size=7, replace=False)  # each view sees seven of the ten
+        candidates.append([lifts(truth + rng.normal(scale=0.01, size=truth.shape), slots) if t == right[v]
+                           else lifts(rng.uniform(size=truth.shape), slots) for t in range(4)])
+    assert choose_turns(candidates, radius=0.05) == right.tolist()
+    same = lifts(truth, range(10))
+    assert choose_turns(candidates + [[same, same, same, same]], radius=0.05)[-1] == 0
 
 
 def test_a_landmark_off_the_silhouette_snaps_to_the_nearest_covered_pixel():
@@ -130,6 +152,43 @@ def test_the_pose_model_finds_the_same_body_parts_on_two_people(faust_landmarks)
             sided += np.linalg.norm(image - lb["xyz"][slot]) < np.linalg.norm(image - lb["xyz"][names.index(twin)])
     assert np.median(errors) < 0.06 and np.max(errors) < 0.2
     assert sided >= 8
+
+
+def test_a_person_lying_down_is_found_with_turned_crops(faust_landmarks, shared_data):
+    """FAUST's tr_reg_000 laid on its side (head along +X): upright crops show the model a person lying across
+    every view; with landmark_turns the same landmarks are found as on the standing scan (they are the same
+    vertices), and more of them than without."""
+    from nssm.data.intake import intake_mesh
+    from nssm.data.meshio import read_mesh
+    from nssm.views.pose import PoseLandmarker, n_usable, shape_landmarks
+    from nssm.views.render import render_views
+
+    out, _, _ = faust_landmarks
+    standing_mesh, standing = out["tr_reg_000"]
+    V0, F0 = read_mesh(shared_data / "faust_r" / "vtx_5k" / "tr_reg_000.off")
+    lay = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # +Y (up) -> +X
+    mesh = intake_mesh(V0 @ lay.T, F0, "lying", section_defaults("intake"))
+    render = {**section_defaults("render_views"), "n_yaw": 10}
+    views = render_views(mesh.vertices, mesh.faces, render, progress=False)
+    views.update(resolution=render["resolution"], yfov_deg=render["yfov_deg"],
+                 camera_distance=render["camera_distance"], n_roll=render["n_roll"])
+    model = PoseLandmarker(MODEL)
+    upright = shape_landmarks(mesh.vertices, mesh.faces, views, model, {**FEATURES, "landmark_turns": False},
+                              progress=False)
+    turned = shape_landmarks(mesh.vertices, mesh.faces, views, model, {**FEATURES, "landmark_turns": True},
+                             progress=False)
+    assert turned["n_turned"] >= 0.5 * turned["n_views"]
+    assert n_usable(upright, FEATURES) < 3 and n_usable(turned, FEATURES) >= 12  # measured: 0 and 17
+    # where the standing scan's landmarks are on the lying one: the same input vertex
+    both = np.flatnonzero((turned["confidence"] >= 0.5) & (standing["confidence"] >= 0.5))
+    assert len(both) >= 10
+    sqrt_area = np.sqrt(mesh.area)
+    errors = []
+    for slot in both:
+        corner = standing_mesh.faces[standing["face"][slot], np.argmax(standing["bary"][slot])]
+        source = int(np.flatnonzero(standing_mesh.vertex_from_input == corner)[0])
+        errors.append(np.linalg.norm(mesh.vertices[mesh.vertex_from_input[source]] - turned["xyz"][slot]) / sqrt_area)
+    assert np.median(errors) < 0.06, errors
 
 
 def test_appended_columns_decide_the_matches_where_the_descriptors_cannot():

@@ -63,6 +63,7 @@ intake:
   fix_orientation: true
   up_axis: "+Y"
   up_match_samples: 1500
+  decimate_to: 0           # N > 0: a mesh with more faces is decimated to N (pymeshlab quadric edge collapse; numbering kept)
 
 render_views:
   n_yaw: 20

@@ -128,7 +128,7 @@ def intake_mesh(V, F, path, params: dict, reference=None) -> IntakeResult:
     diag = float(np.linalg.norm(work.V.max(0) - work.V.min(0)))
     if diag == 0.0:
         raise InputMeshError(path, "all vertices coincide", "the mesh is degenerate")
-    warnings = _size_warnings(path, len(F))
+    warnings = _size_warnings(path, min(len(F), params["decimate_to"]) if params["decimate_to"] else len(F))
     # one tolerance for "degenerate" everywhere: the faces dropped, the faces hole filling adds, the final check
     area_tolerance = params["degenerate_area_tolerance"] * diag**2
     _merge_duplicate_vertices(work, params["merge_tolerance"] * diag)
@@ -143,6 +143,11 @@ def intake_mesh(V, F, path, params: dict, reference=None) -> IntakeResult:
     _consistent_orientation(work, path, params["fix_orientation"])
     _close_holes(work, path, params["close_holes_max_edges"], area_tolerance)
     _outward(work, path, params["fix_orientation"])
+    if params["decimate_to"] and len(work.F) > params["decimate_to"]:
+        _decimate(work, path, int(params["decimate_to"]), diag)
+        _check_manifold(work, path)
+        _consistent_orientation(work, path, params["fix_orientation"])
+        _outward(work, path, params["fix_orientation"])
 
     report = topology.mesh_report(work.V, work.F, area_tolerance)
     if report["genus"] != 0:
@@ -275,8 +280,8 @@ def _size_warnings(path, n_faces: int) -> list[str]:
         warnings.append(
             f"{path}: {n_faces} faces is a large mesh: expect roughly {k * _SECONDS_PER_10K_FACES / 60:.0f} min of "
             f"stage time per shape and pair on 2 cores and up to {k * _PEAK_MB_PER_10K_FACES / 1024:.1f} GB of memory "
-            "in a stage (extrapolated linearly from 10k-face shapes); decimating to ~20k-50k faces first is usually "
-            "enough (pymeshlab: meshing_decimation_quadric_edge_collapse(targetfacenum=...))")
+            "in a stage (extrapolated linearly from 10k-face shapes); decimating to ~20k-50k faces is usually "
+            "enough: set intake.decimate_to (e.g. 50000; the maps stay in the input file's numbering)")
     elif n_faces < SMALL_MESH_FACES:
         warnings.append(
             f"{path}: only {n_faces} faces: the renders and features resolve little of so coarse a shape, and "
@@ -535,6 +540,41 @@ def _close_holes(work: _Work, path, max_edges: int, area_tolerance: float) -> No
             path, f"{len(remaining)} holes remain open after hole filling", "close the holes yourself (e.g. MeshLab)"
         )
     work.record("close_holes", len(loops), f"closed {len(loops)} holes with {sizes} boundary edges by adding {added} faces")
+
+
+def _decimate(work: _Work, path, target_faces: int, diag: float) -> None:
+    """Quadric edge collapse (pymeshlab) of the repaired mesh down to ``target_faces``, topology kept, every
+    vertex left where the input file has it (no optimal placement), so that each kept vertex is one of the
+    input's; an input vertex the collapse removed stands for its nearest kept vertex (``vertex_from_input``),
+    and a face that is not one of the input's gets ``input_face_index`` -1 (the export projects images on such
+    faces onto the input surface)."""
+    import pymeshlab
+    from scipy.spatial import cKDTree
+
+    n_before = len(work.F)
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(work.V, work.F))
+    ms.meshing_decimation_quadric_edge_collapse(targetfacenum=target_faces, preservetopology=True,
+                                                preservenormal=True, optimalplacement=False, planarquadric=True,
+                                                autoclean=True)
+    mesh = ms.current_mesh()
+    V2, F2 = np.asarray(mesh.vertex_matrix(), np.float64), np.asarray(mesh.face_matrix(), np.int64)
+    distance, kept = cKDTree(work.V).query(V2)
+    if len(F2) == 0 or distance.max() > 1e-9 * diag or len(np.unique(kept)) != len(V2):
+        raise InputMeshError(path, f"decimation to {target_faces} faces gave a mesh whose vertices are not the "
+                             "input's", "decimate the mesh yourself (pymeshlab, MeshLab) and give nssm the result, or "
+                             "set intake.decimate_to: 0")
+    old_faces = {tuple(sorted(f)): k for k, f in enumerate(work.F.tolist())}
+    same_face = np.array([old_faces.get(tuple(sorted(f)), -1) for f in kept[F2].tolist()], np.int64)
+    work.face_origin = np.where(same_face >= 0, work.face_origin[np.maximum(same_face, 0)], -1)
+    _, nearest = cKDTree(V2).query(work.V)
+    valid = work.vertex_from_input >= 0
+    work.vertex_from_input[valid] = nearest[work.vertex_from_input[valid]]
+    work.vertex_origin = work.vertex_origin[kept]
+    work.V, work.F = V2, F2
+    work.record("decimate", n_before - len(F2),
+                f"decimated {n_before} -> {len(F2)} faces (quadric edge collapse, intake.decimate_to {target_faces}); "
+                "an input vertex it removed stands for its nearest kept vertex")
 
 
 def _consistent_orientation(work: _Work, path, fix: bool) -> None:

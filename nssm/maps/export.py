@@ -12,7 +12,8 @@ vertex -> input vertex). Intake may also have turned faces round (orientation re
 permutes their corners: corners are matched through ``input_vertex_index``, so barycentrics follow
 the input file's corner order. An image on a face hole filling added (no face of the input file) is
 moved to that face's corner with the largest barycentric coordinate, a vertex of the input file, and
-counted (``n_snapped``).
+counted (``n_snapped``). On a mesh intake decimated (``intake.decimate_to``) an image on a face the
+collapse made is projected onto the input file's surface (``n_projected``).
 """
 
 from __future__ import annotations
@@ -41,10 +42,16 @@ class IntakeIndex:
     input_face_index: np.ndarray  # (m,) intake face -> input face (-1: added by hole filling)
     vertex_from_input: np.ndarray  # (n_input,) input vertex -> intake vertex (-1: removed)
 
+    decimated: bool = False  # intake.decimate_to collapsed edges: most faces are not the input file's
+
     @classmethod
     def of(cls, artifact) -> "IntakeIndex":
+        import json
+
+        repairs = json.loads(artifact.attrs.get("repairs_json", "[]"))
         return cls(*(np.asarray(artifact[k], dtype=np.int64) for k in
-                     ("faces", "input_vertex_index", "input_face_index", "vertex_from_input")))
+                     ("faces", "input_vertex_index", "input_face_index", "vertex_from_input")),
+                   decimated=any(r["repair"] == "decimate" for r in repairs))
 
 
 @dataclass(frozen=True)
@@ -56,6 +63,7 @@ class InputMap:
     vertex: np.ndarray  # (n_input,) int64 nearest corner of that face (0-based), -1 likewise
     n_removed: int  # vertices of the input file intake removed (their rows are -1)
     n_snapped: int  # images on faces hole filling added, moved to that face's nearest corner
+    n_projected: int = 0  # images on faces decimation made, projected onto the input file's surface
 
 
 def to_input_numbering(face, bary, src: IntakeIndex, tgt: IntakeIndex, tgt_input_vertices, tgt_input_faces) -> InputMap:
@@ -81,6 +89,9 @@ def to_input_numbering(face, bary, src: IntakeIndex, tgt: IntakeIndex, tgt_input
 
     face, bary = face.copy(), bary.copy()
     added = tgt.input_face_index[face] < 0
+    # decimation: an image on a face the collapse made lies near, not on, the input surface; projected onto it
+    project = added.copy() if tgt.decimated else np.zeros_like(added)
+    added &= ~project
     n_snapped = int(added.sum())
     if n_snapped:
         home_face, home_slot = _input_face_at_vertex(tgt)
@@ -90,33 +101,59 @@ def to_input_numbering(face, bary, src: IntakeIndex, tgt: IntakeIndex, tgt_input
         face[added] = home_face[corner]
         bary[added] = np.eye(3)[home_slot[corner]]
 
+    on_input = ~project
+    face_out = np.full(len(face), -1, dtype=np.int64)
+    bary_in = np.zeros((len(face), 3))
     # intake corner order -> the input file's: match corners by their input vertex (merged copies and
     # split copies share it)
-    corners_in = F_in[tgt.input_face_index[face]]  # (n_src, 3) input vertex ids
+    corners_in = F_in[tgt.input_face_index[face[on_input]]]  # (k, 3) input vertex ids
     intake_of_corner = tgt.vertex_from_input[corners_in]
     if (intake_of_corner < 0).any():
         raise DatasetError("a corner of a face intake kept was removed by intake: the intake artifact does not "
                            "describe this input file -- rerun intake")
     rep_in = tgt.input_vertex_index[intake_of_corner]
-    rep_intake = tgt.input_vertex_index[tgt.faces[face]]
+    rep_intake = tgt.input_vertex_index[tgt.faces[face[on_input]]]
     match = rep_in[:, :, None] == rep_intake[:, None, :]  # [row, input slot, intake slot]
     if not (match.sum(axis=2) == 1).all():
         raise DatasetError("faces of the input file do not match the intake mesh's: the intake artifact does not "
                            "describe this input file -- rerun intake")
-    bary_in = np.take_along_axis(bary, match.argmax(axis=2), axis=1)
-    point = barycentric_interpolate(V_in, corners_in, np.arange(len(corners_in)), bary_in)
-    nearest = np.argmin(np.linalg.norm(V_in[corners_in] - point[:, None, :], axis=2), axis=1)
-    vertex = corners_in[np.arange(len(face)), nearest]
+    face_out[on_input] = tgt.input_face_index[face[on_input]]
+    bary_in[on_input] = np.take_along_axis(bary[on_input], match.argmax(axis=2), axis=1)
+    if project.any():
+        face_out[project], bary_in[project] = _project_onto_input(face[project], bary[project], tgt, V_in, F_in)
+    point = barycentric_interpolate(V_in, F_in[face_out], np.arange(len(face_out)), bary_in)
+    nearest = np.argmin(np.linalg.norm(V_in[F_in[face_out]] - point[:, None, :], axis=2), axis=1)
+    vertex = F_in[face_out][np.arange(len(face_out)), nearest]
 
     rows = src.vertex_from_input
     kept = rows >= 0
     out_face = np.full(len(rows), -1, dtype=np.int64)
     out_bary = np.full((len(rows), 3), -1.0)
     out_vertex = np.full(len(rows), -1, dtype=np.int64)
-    out_face[kept] = tgt.input_face_index[face][rows[kept]]
+    out_face[kept] = face_out[rows[kept]]
     out_bary[kept] = bary_in[rows[kept]]
     out_vertex[kept] = vertex[rows[kept]]
-    return InputMap(out_face, out_bary, out_vertex, n_removed=int((~kept).sum()), n_snapped=n_snapped)
+    return InputMap(out_face, out_bary, out_vertex, n_removed=int((~kept).sum()), n_snapped=n_snapped,
+                    n_projected=int(project.sum()))
+
+
+def _project_onto_input(face, bary, tgt: IntakeIndex, V_in, F_in) -> tuple[np.ndarray, np.ndarray]:
+    """Images on a decimated intake mesh -> the nearest point of the input file's surface: ``(input face,
+    barycentrics in its corner order)``. A decimated mesh's vertices are input vertices, so its images are
+    placed in the input file's coordinates exactly before the projection."""
+    import igl
+
+    corners = tgt.input_vertex_index[tgt.faces[face]]
+    if (corners < 0).any():
+        raise DatasetError("a vertex of the decimated intake mesh is not one of the input file's -- rerun intake")
+    points = np.einsum("rj,rjd->rd", bary, V_in[corners])
+    _, nearest_face, closest = igl.point_mesh_squared_distance(points, V_in, F_in)
+    nearest_face = np.asarray(nearest_face, dtype=np.int64)
+    tri = V_in[F_in[nearest_face]]
+    out = np.asarray(igl.barycentric_coordinates(closest, tri[:, 0].copy(), tri[:, 1].copy(), tri[:, 2].copy()),
+                     dtype=np.float64).reshape(-1, 3)
+    out = np.clip(out, 0.0, 1.0)
+    return nearest_face, out / out.sum(axis=1, keepdims=True)
 
 
 def _input_face_at_vertex(tgt: IntakeIndex) -> tuple[np.ndarray, np.ndarray]:
@@ -173,6 +210,10 @@ def readme_text(ab: InputMap, ba: InputMap, mesh_a, mesh_b, map_path="") -> str:
     if ab.n_snapped or ba.n_snapped:
         lines.append(f"Images on faces intake's hole filling added (not in the input file) were moved to that face's "
                      f"nearest corner: {ab.n_snapped} of A -> B, {ba.n_snapped} of B -> A.")
+    if ab.n_projected or ba.n_projected:
+        lines.append(f"A mesh was decimated at intake (intake.decimate_to): images on its decimated faces were projected "
+                     f"onto the input file's surface ({ab.n_projected} of A -> B, {ba.n_projected} of B -> A), and "
+                     "each input vertex the decimation removed maps as its nearest kept vertex does.")
     return "\n".join(lines) + "\n"
 
 

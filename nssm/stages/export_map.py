@@ -48,6 +48,6 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
         raise DatasetError(f"{map_path}: {exc}") from None
     write_export(out_dir, ab, ba, mesh_a, mesh_b, map_path)
     log.info("exported %s -> %s and back to %s (input numbering): %d + %d vertices removed by intake, "
-             "%d + %d images moved off faces hole filling added", mesh_a, mesh_b, out_dir, ab.n_removed,
-             ba.n_removed, ab.n_snapped, ba.n_snapped)
+             "%d + %d images moved off faces hole filling added, %d + %d projected off decimated faces", mesh_a, mesh_b,
+             out_dir, ab.n_removed, ba.n_removed, ab.n_snapped, ba.n_snapped, ab.n_projected, ba.n_projected)
     return ab, ba

@@ -220,3 +220,46 @@ def test_the_toy_ground_truth_comes_back_in_a_messy_files_numbering(tmp_path):
     assert np.loadtxt(out / "map_B_to_A.vts", dtype=int)[0] == 0
     assert (m["b_to_a_face"][0], m["b_to_a_vertex"][0]) == (-1, -1)
     assert m["b_to_a_face"][len(VB) + 1] == m["b_to_a_face"][8]
+
+
+def test_a_map_onto_a_decimated_mesh_is_exported_onto_the_input_surface():
+    """B is an ellipsoid of 5120 faces that intake decimated to 500; A is the same file, not decimated, so the
+    true map A -> B in input numbering is the identity. The map in intake numbering takes each vertex of A to the
+    nearest point of B's decimated mesh; exported, each image lies on B's input surface next to the same vertex."""
+    import igl
+
+    from nssm.config import section_defaults
+    from nssm.data.intake import intake_mesh
+
+    V, F = icosphere(4)
+    V = V * [1.0, 0.6, 0.4]
+    params = section_defaults("intake")
+    a = intake_mesh(V, F, "a.off", params)
+    b = intake_mesh(V, F, "b.off", {**params, "decimate_to": 500})
+    index_a = IntakeIndex(a.faces, a.input_vertex_index, a.input_face_index, a.vertex_from_input)
+    index_b = IntakeIndex(b.faces, b.input_vertex_index, b.input_face_index, b.vertex_from_input, decimated=True)
+    in_b = V[a.input_vertex_index] @ b.transform[:3, :3].T + b.transform[:3, 3]  # A's vertices in B's frame
+    _, face, closest = igl.point_mesh_squared_distance(in_b, b.vertices, b.faces)
+    tri = b.vertices[b.faces[face]]
+    bary = igl.barycentric_coordinates(closest, tri[:, 0].copy(), tri[:, 1].copy(), tri[:, 2].copy())
+    m = to_input_numbering(face, bary, index_a, index_b, V, F)
+    assert m.n_projected > 0.5 * len(V) and m.n_removed == 0 and m.n_snapped == 0
+    point = np.einsum("rj,rjd->rd", m.bary, V[F[m.face]])
+    assert np.allclose(m.bary.sum(axis=1), 1.0) and (m.bary >= 0).all()
+    assert np.sqrt(igl.point_mesh_squared_distance(point, V, F)[0]).max() < 1e-9  # on the input surface
+    error = np.linalg.norm(point - V, axis=1)
+    assert error.max() < 0.05 and (m.vertex == np.arange(len(V))).mean() > 0.9
+
+
+def test_the_intake_index_knows_a_decimated_mesh_from_its_repairs():
+    import json
+
+    class Artifact(dict):
+        attrs = {}
+
+    arrays = {k: np.zeros(3, np.int64) for k in ("input_vertex_index", "input_face_index", "vertex_from_input")}
+    art = Artifact(faces=np.zeros((1, 3), np.int64), **arrays)
+    art.attrs = {"repairs_json": json.dumps([{"repair": "decimate", "count": 10, "detail": ""}])}
+    assert IntakeIndex.of(art).decimated
+    art.attrs = {"repairs_json": json.dumps([{"repair": "merge_vertices", "count": 1, "detail": ""}])}
+    assert not IntakeIndex.of(art).decimated

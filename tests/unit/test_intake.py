@@ -449,3 +449,26 @@ def test_match_is_recorded_in_the_intake_artifact(tmp_path):
     assert max(json.loads(art.attrs["up_axis_scores_json"]).items(), key=lambda kv: kv[1])[0] == "+X"
     first = read_artifact(tmp_path / "a.h5", "intake").attrs
     assert (first["up_axis"], first["up_axis_rule"], first["up_axis_reference"]) == ("+X", "auto", "")
+
+
+def test_decimation_keeps_input_vertices_and_the_input_numbering():
+    """An ellipsoid of 20480 faces decimated to 2000: still closed and genus 0, every kept vertex an input vertex
+    where the input has it (the transform takes one onto the other), every input vertex standing for a kept
+    vertex near it, recorded as a repair; a mesh already small enough is left alone."""
+    V, F = icosphere(5)
+    V = V * [1.0, 0.6, 0.4]
+    r = intake(V, F, decimate_to=2000)
+    assert len(r.faces) <= 2000 and len(r.faces) >= 1900
+    assert r.report["genus"] == 0 and r.report["n_boundary_edges"] == 0
+    assert [x["repair"] for x in r.repairs] == ["decimate"] and r.repairs[0]["count"] == len(F) - len(r.faces)
+    kept = r.input_vertex_index
+    assert (kept >= 0).all() and len(np.unique(kept)) == len(r.vertices)
+    to_intake = V @ r.transform[:3, :3].T + r.transform[:3, 3]
+    assert np.allclose(to_intake[kept], r.vertices, atol=1e-12)
+    assert np.array_equal(r.vertex_from_input[kept], np.arange(len(r.vertices)))  # a kept vertex stands for itself
+    stand_in = r.vertices[r.vertex_from_input]
+    assert np.linalg.norm(stand_in - to_intake, axis=1).max() < 0.1  # the decimated edges are ~0.05 long
+    assert (r.input_face_index >= -1).all() and (r.input_face_index < len(F)).all()
+    same = r.input_face_index >= 0
+    assert np.array_equal(np.sort(kept[r.faces[same]], axis=1), np.sort(F[r.input_face_index[same]], axis=1))
+    assert intake(*icosphere(2), decimate_to=2000).repairs == []  # 320 faces

@@ -136,6 +136,16 @@ properties:
           classes: auto tilts 6 of the 15 genus-0 pairs by 84-180 degrees, match none by more than 30);
           shrec19 auto (match picks the same axes on all 26 pairs); tosca_noniso +Z (match chains
           through gorillas, cats and humans that WKS does not relate: 62 of 95 pairs tilted, +Z 19).
+      decimate_to:
+        type: integer
+        minimum: 0
+        default: 0
+        description: >
+          0: never. N: a mesh with more than N faces after repair is decimated to N faces by quadric edge collapse
+          (pymeshlab; topology kept, vertices left at their input positions), recorded as the repair "decimate". The
+          maps, ground truth and export stay in the input file's numbering: an input vertex the collapse removed stands
+          for its nearest kept vertex, and exported images are projected onto the input surface. 20000-50000 keeps a
+          shape's stages within a few minutes (intake warns above 200000 faces).
       up_match_samples:
         type: integer
         minimum: 10

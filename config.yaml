@@ -95,6 +95,7 @@ vit_features:
   landmark_agree_radius: 0.1
   landmark_min_confidence: 0.5
   landmark_turns: true     # also read the crops turned by 90/180/270 degrees; kept where more landmarks are usable (a person lying down)
+  landmark_side_check: true  # a foot/hand landmark that lies on the other side's limb is not used
   landmark_sigma: 0.15
 
 align:

@@ -65,6 +65,7 @@ LAYOUTS = (
             ("landmark_views_posed", "of those, views whose pose score reached landmark_min_score"),
             ("landmark_median_score", "median pose score over those views (below landmark_min_median_score: no landmark usable)"),
             ("landmark_views_turned", "views whose crop the model read turned (landmark_turns; 0: all upright)"),
+            ("landmark_crossed_json", "landmarks found on the other side's limb and not used (landmark_side_check)"),
         ),
     ),
 )
@@ -81,7 +82,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         resolve_backend,
         wave_kernel_signature,
     )
-    from nssm.views.pose import landmark_fields
+    from nssm.views.pose import landmark_fields, landmark_names_json
 
     views_path, intake_path = inputs["views"], inputs["intake"]
     threads, root = ctx.threads, ctx.repo
@@ -141,7 +142,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
                "grid_h": int(gh), "grid_w": int(gw), "n_yaw": int(views["n_yaw"]), "n_roll": int(views["n_roll"]),
                "landmarks": lm["rule"], "landmark_model_sha256": lm["sha256"], "landmark_views": lm["n_views"],
                "landmark_views_posed": lm["n_views_posed"], "landmark_median_score": lm["median_score"],
-               "landmark_views_turned": lm["n_turned"]},
+               "landmark_views_turned": lm["n_turned"],
+               "landmark_crossed_json": landmark_names_json(np.flatnonzero(lm["crossed"]))},
         code_fingerprint=ctx.fingerprint,
         clock=ctx.clock,
     )

@@ -301,6 +301,7 @@ def landmark_fields(V, F, views: dict, params: dict, threads: int, root) -> dict
     if rule == "off":
         empty = no_landmark_arrays(len(V), len(views["face_id"]), gh, gw)
         return {"rule": rule, "sha256": "", "n_views": 0, "n_views_posed": 0, "median_score": 0.0, "n_turned": 0,
+                "crossed": np.zeros(len(USED), bool),
                 "face": empty["landmark_face"], "bary": empty["landmark_bary"],
                 "confidence": empty["landmark_confidence"], "n_lifts": empty["landmark_lifts"],
                 "usable": empty["landmark_usable"], "vertex": empty["vertex_landmark"], "patch": empty["patch_landmark"]}
@@ -311,11 +312,17 @@ def landmark_fields(V, F, views: dict, params: dict, threads: int, root) -> dict
     if not person:
         log.info("landmarks: median pose score %.2f < %.2f over %d views: not a person, no landmark used",
                  found["median_score"], params["landmark_min_median_score"], found["n_views"])
+    crossed = np.zeros(len(USED), bool)
+    if params["landmark_side_check"]:
+        crossed = crossed_landmarks(V, F, found["face"], found["bary"], usable)
+        if crossed.any():
+            log.info("landmarks on the other side's limb, not used: %s", landmark_names_json(np.flatnonzero(crossed)))
+        usable &= ~crossed
     vertex = landmark_proximity(V, F, np.where(usable, found["face"], -1), found["bary"], params["landmark_sigma"])
     patch = patch_vertex_field(V, F, views, vertex, int(params["patch_size"]))
     return {"rule": rule, "sha256": landmarker.sha256, "n_views": found["n_views"],
             "n_views_posed": found["n_views_posed"], "median_score": found["median_score"],
-            "n_turned": found["n_turned"], "face": found["face"], "bary": found["bary"],
+            "n_turned": found["n_turned"], "crossed": crossed, "face": found["face"], "bary": found["bary"],
             "confidence": found["confidence"], "n_lifts": found["n_lifts"], "usable": usable, "vertex": vertex,
             "patch": patch}
 
@@ -365,6 +372,54 @@ def touching_landmarks(V, F, face: np.ndarray, bary: np.ndarray, radius: float =
         v = int(F[face[k], int(np.argmax(bary[k]))])
         near = tree.query_ball_point(V[v], radius * sqrt_area)
         out[k] = solver.field(v)[near].max() > min_ratio * radius * sqrt_area
+    return out
+
+
+# Landmarks of one limb end, per side: a landmark of a side lies near its siblings of that side
+LIMB_GROUPS = (("ankle", "heel", "foot_index"), ("wrist", "index"))
+
+
+def crossed_landmarks(V, F, face: np.ndarray, bary: np.ndarray, candidates: np.ndarray, far: float = 0.3,
+                      near_ratio: float = 0.5) -> np.ndarray:
+    """``(K,) bool``: the ``candidates`` that sit on the other side's limb: more than ``far`` sqrt(area) along the
+    surface from every found sibling of their side (:data:`LIMB_GROUPS`) and within ``near_ratio`` of that of
+    a sibling of the other side. In a group of two (wrist, index) the sibling is flagged too: which of the two
+    crossed cannot be told.
+
+    Why: where feet or hands lie together the model can name both for one (TOSCA's woman_06, lying with her
+    feet together: both foot tips on one foot, 1.4 sqrt(area) from the other's true place; man_04's left index
+    finger on his right hand, 1.0 off), and a cone or match on the wrong limb drags the map across the body.
+    """
+    from nssm.geometry.geodesics import GeodesicSolver
+    from nssm.geometry.triangles import face_areas
+
+    V, F = np.asarray(V, np.float64), np.asarray(F, np.int64)
+    names = [LANDMARK_NAMES[u] for u in USED]
+    found = {s: int(F[face[s], int(np.argmax(bary[s]))]) for s in range(len(USED)) if face[s] >= 0}
+    out = np.zeros(len(USED), bool)
+    candidates = np.asarray(candidates, bool)
+    checked = [names.index(f"{side}_{part}") for group in LIMB_GROUPS for part in group for side in ("left", "right")]
+    if not any(candidates[s] and s in found for s in checked):
+        return out
+    sqrt_area = float(np.sqrt(face_areas(V, F).sum()))
+    solver = GeodesicSolver(V, F)
+    for group in LIMB_GROUPS:
+        for side, other in (("left", "right"), ("right", "left")):
+            for part in group:
+                s = names.index(f"{side}_{part}")
+                if not candidates[s] or s not in found:
+                    continue
+                same = [names.index(f"{side}_{p}") for p in group if p != part]
+                same = [t for t in same if t in found]
+                opposite = [t for t in (names.index(f"{other}_{p}") for p in group) if t in found]
+                if not same or not opposite:
+                    continue
+                d = solver.field(found[s])
+                to_same = min(d[found[t]] for t in same)
+                if to_same > far * sqrt_area and min(d[found[t]] for t in opposite) < near_ratio * to_same:
+                    out[s] = True
+                    if len(group) == 2:
+                        out[same] = True
     return out
 
 

@@ -8,6 +8,7 @@ from nssm.views.pose import (
     LANDMARK_NAMES,
     USED,
     choose_turns,
+    crossed_landmarks,
     landmark_block,
     landmark_names_json,
     landmark_proximity,
@@ -266,3 +267,35 @@ def test_landmarks_where_the_body_touches_itself_are_flagged(gap, expected):
     # a landmark not found (-1) is never flagged
     flags = touching_landmarks(V, F, np.r_[faces, -1], np.r_[bary, np.full((1, 3), np.nan)])
     assert flags.tolist() == expected + [False]
+
+
+def test_a_limb_landmark_on_the_other_sides_limb_is_flagged():
+    """A capsule 5 long: the left ankle and heel at one tip, the right ones at the other. A right foot tip placed
+    at the left tip is flagged, a left one there is not; a left index finger at the right tip (near the right
+    wrist) flags it and its left wrist; a landmark that is not a candidate is never flagged."""
+    import trimesh
+
+    m = trimesh.creation.capsule(height=5.0, radius=0.1, count=[32, 32])
+    V, F = np.asarray(m.vertices, float), np.asarray(m.faces, np.int64)
+    tips = {"left": int(np.argmin(V[:, 2])), "right": int(np.argmax(V[:, 2]))}
+    names = [LANDMARK_NAMES[k] for k in USED]
+    face, bary = np.full(len(USED), -1), np.full((len(USED), 3), np.nan)
+
+    def put(name, tip):
+        f = int(np.flatnonzero((F == tips[tip]).any(axis=1))[0])
+        face[names.index(name)] = f
+        bary[names.index(name)] = (F[f] == tips[tip]).astype(float)
+
+    for side in ("left", "right"):
+        put(f"{side}_ankle", side)
+        put(f"{side}_heel", side)
+        put(f"{side}_wrist", side)
+    put("right_foot_index", "left")
+    put("left_foot_index", "left")
+    put("left_index", "right")
+    put("right_index", "right")
+    candidates = face >= 0
+    crossed = crossed_landmarks(V, F, face, bary, candidates)
+    assert sorted(names[k] for k in np.flatnonzero(crossed)) == ["left_index", "left_wrist", "right_foot_index"]
+    candidates[names.index("right_foot_index")] = False
+    assert not crossed_landmarks(V, F, face, bary, candidates)[names.index("right_foot_index")]

@@ -319,6 +319,14 @@ properties:
           landmarks agree best with the other views', and use that where it gives more usable landmarks than the upright
           crops (a person lying down lies across every view: TOSCA's woman_06 gets 0 usable upright, 9 turned;
           nssm.views.pose.shape_landmarks). About 4 s more per shape.
+      landmark_side_check:
+        type: boolean
+        default: true
+        description: >-
+          A foot or hand landmark more than 0.3 sqrt(area) along the surface from its siblings of the same side (ankle,
+          heel, foot tip; wrist, index finger) and within half that of the other side's is not used (in the wrist/index
+          pair both are dropped): the model named it for the other limb (nssm.views.pose.crossed_landmarks; TOSCA's
+          woman_06 and man_04). Recorded as landmark_crossed_json.
       landmark_sigma:
         type: number
         exclusiveMinimum: 0

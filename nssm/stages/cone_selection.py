@@ -109,24 +109,10 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
 
 
 def shared_landmarks(features_a, features_b, a: dict, b: dict):
-    """``((faces_a, faces_b, confidence) or None, columns)`` of the body landmarks usable on both shapes and
-    touching no other part on either (``nssm.views.pose.touching_landmarks``: a cone must not sit where the
-    lift may have landed on the wrong limb); the confidence of a pair is the lower of its two."""
+    """:func:`nssm.views.pose.cone_landmark_pairs` of the two vit-features artifacts and intake meshes."""
     from nssm.artifact import read_artifact
-    from nssm.views.pose import LANDMARK_NAMES, USED, shared_columns, touching_landmarks
+    from nssm.views.pose import cone_landmark_pairs
 
     fields = ["landmark_face", "landmark_bary", "landmark_confidence", "landmark_usable"]
     fa, fb = (read_artifact(p, "vit-features", fields=fields) for p in (features_a, features_b))
-    columns = shared_columns(fa, fb)
-    if len(columns):
-        touching = np.zeros(len(fa["landmark_face"]), bool)
-        for feats, mesh in ((fa, a), (fb, b)):
-            touching |= touching_landmarks(mesh["vertices"], mesh["faces"], feats["landmark_face"], feats["landmark_bary"])
-        if touching[columns].any():
-            log.info("landmarks left out of the cones (touching another part): %s",
-                     ", ".join(LANDMARK_NAMES[USED[c]] for c in columns[touching[columns]]))
-        columns = columns[~touching[columns]]
-    if not len(columns):
-        return None, []
-    confidence = np.minimum(fa["landmark_confidence"][columns], fb["landmark_confidence"][columns])
-    return (fa["landmark_face"][columns], fb["landmark_face"][columns], confidence), [int(c) for c in columns]
+    return cone_landmark_pairs(fa, fb, a, b)

@@ -459,6 +459,27 @@ def shared_columns(feats_a: dict, feats_b: dict) -> np.ndarray:
     return np.flatnonzero(np.asarray(feats_a["landmark_usable"], bool) & np.asarray(feats_b["landmark_usable"], bool))
 
 
+def cone_landmark_pairs(feats_a: dict, feats_b: dict, mesh_a: dict, mesh_b: dict):
+    """``((faces_a, faces_b, confidence) or None, columns)`` of the body landmarks usable on both shapes and
+    touching no other part on either (:func:`touching_landmarks`: a cone must not sit where the lift may have
+    landed on the wrong limb); the confidence of a pair is the lower of its two. ``feats_*``: vit-features
+    arrays (landmark_face, landmark_bary, landmark_confidence, landmark_usable); ``mesh_*``: vertices, faces."""
+    columns = shared_columns(feats_a, feats_b)
+    if len(columns):
+        touching = np.zeros(len(feats_a["landmark_face"]), bool)
+        for feats, mesh in ((feats_a, mesh_a), (feats_b, mesh_b)):
+            touching |= touching_landmarks(mesh["vertices"], mesh["faces"], feats["landmark_face"],
+                                           feats["landmark_bary"])
+        if touching[columns].any():
+            log.info("landmarks left out of the cones (touching another part): %s",
+                     ", ".join(LANDMARK_NAMES[USED[c]] for c in columns[touching[columns]]))
+        columns = columns[~touching[columns]]
+    if not len(columns):
+        return None, []
+    confidence = np.minimum(feats_a["landmark_confidence"][columns], feats_b["landmark_confidence"][columns])
+    return (feats_a["landmark_face"][columns], feats_b["landmark_face"][columns], confidence), [int(c) for c in columns]
+
+
 def landmark_names_json(columns) -> str:
     import json
 

@@ -205,6 +205,7 @@ def select_cones(
     tau_min: float = 0.05,
     layout_check=None,
     landmark_pairs=None,
+    landmark_tau_min: float | None = None,
 ) -> Cones:
     """Select ``n_cones`` corresponding cones on A and B from fuzzy matches.
 
@@ -222,7 +223,8 @@ def select_cones(
             and that set is kept if it passes; ``selection`` records which.
         landmark_pairs: ``(faces_a, faces_b, confidence)``, each ``(L,)``: body landmarks found on both shapes
             (``nssm.views.pose``), tried before the fuzzy matches. Ranked by confidence (the lower of the two
-            shapes'), accepted greedily at ``tau`` itself (never lowered) and kept if they pass ``layout_check``
+            shapes'), accepted greedily at ``tau`` (lowered by ``tau_step`` down to ``landmark_tau_min`` where no
+            three are that far apart; never lowered without it) and kept if they pass ``layout_check``
             (``selection`` then starts with ``landmarks``); else the matches' candidates are used as without them.
             Why: on TOSCA's gorilla -> human pairs the landmarks lie 0.01-0.16 sqrt(area) from their ground-truth
             images, the best-counted match faces 0.03-0.41 (2-4 matches a face pair), and distill-map pins
@@ -293,7 +295,8 @@ def select_cones(
     if n_landmarks:
         by_confidence = np.lexsort((np.arange(n_landmarks), -lm_confidence))
         try:
-            idx, t = separated(by_confidence, thresholds=[tau])
+            floor = tau if landmark_tau_min is None else landmark_tau_min
+            idx, t = separated(by_confidence, thresholds=[x for x in thresholds if x >= floor - 1e-12] or [tau])
         except ConeSelectionError as why:
             log.info("landmark cones: %s; taking the cones from the fuzzy matches", why)
         else:

@@ -213,3 +213,29 @@ def test_landmark_cones_failing_the_layout_check_leave_the_cones_to_the_matches(
     fallback = select_cones(VA, FA, VB, FB, src, tgt, landmark_pairs=lm, layout_check=refuses_landmarks)
     assert fallback.selection == "count" and not set(fallback.faces_a.tolist()) <= landmark_faces
     assert np.array_equal(fallback.vertices_a, cones.vertices_a)
+
+
+def test_landmarks_a_little_closer_than_tau_are_still_the_cones_down_to_landmark_tau_min(pair, cones):
+    """Three ground-truth points 0.21-0.29 sqrt(area) apart on both shapes: no landmark triple reaches tau (0.3),
+    so without landmark_tau_min the cones come from the matches; with it (0.2) they are the landmarks, at a
+    lowered tau that is recorded."""
+    from nssm.param.cones import _Geodesics
+
+    VA, FA, VB, FB, src, tgt = pair
+    gt_a, gt_b = gt_vertices("tr_reg_000"), gt_vertices("tr_reg_001")
+    geo_a, geo_b = _Geodesics(VA, FA), _Geodesics(VB, FB)
+
+    def band(row):
+        d_a, d_b = geo_a.from_vertex(gt_a[row])[gt_a], geo_b.from_vertex(gt_b[row])[gt_b]
+        return set(np.flatnonzero((d_a > 0.21) & (d_a < 0.29) & (d_b > 0.21) & (d_b < 0.29)).tolist())
+
+    # around a limb the band is one loop, whose points all lie near each other: try sources until a triple exists
+    triple = next(([first, j, k] for first in range(0, len(gt_a), 250) for j in sorted(band(first))
+                   for k in sorted(band(first) & band(j)) if k > j), None)
+    assert triple is not None
+    lm = landmark_candidates("tr_reg_000", "tr_reg_001", gt_a[triple], [0.9, 0.8, 0.7])
+    strict = select_cones(VA, FA, VB, FB, src, tgt, landmark_pairs=lm)
+    assert strict.selection == "count" and np.array_equal(strict.vertices_a, cones.vertices_a)
+    lowered = select_cones(VA, FA, VB, FB, src, tgt, landmark_pairs=lm, landmark_tau_min=0.2)
+    assert lowered.selection == "landmarks" and sorted(lowered.landmarks) == [0, 1, 2]
+    assert lowered.tau_lowered and 0.2 - 1e-9 <= lowered.tau < 0.3 and lowered.min_separation() >= lowered.tau - 1e-9

@@ -438,12 +438,20 @@ properties:
           first), and the artifact's `selection` says so. SHREC'07 45 -> 44 (glasses): every well
           separated triple among the 15 best-counted candidates crushes A's temples; the eccentric one
           passes on both shapes. About one Tutte solve per shape (1-3 s on 10k faces) when the check passes.
+      landmark_tau_min:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.2
+        description: >
+          Where no three usable landmarks lie tau apart, tau is lowered by tau_step for them down to this before the
+          cones are taken from the fuzzy matches instead (TOSCA's woman_06, lying with hands and feet together, keeps
+          ear, knee and ankle, 0.23-0.25 apart; the matches' cones lay 0.11-0.62 sqrt(area) off).
       landmark_cones:
         type: boolean
         default: true
         description: >
           Where at least three body landmarks are usable on both shapes (vit-features, landmarks: pose), the cones
-          are three of them: ranked by confidence (the lower of the two shapes'), accepted greedily at tau itself,
+          are three of them: ranked by confidence (the lower of the two shapes'), accepted greedily at tau (lowered down to landmark_tau_min),
           and kept when they pass layout_check; else, or when false, the cones come from the fuzzy matches.
           A landmark where the body touches itself on either shape (a surface point within 0.04 sqrt(area) in
           space but 4 times as far along the surface: clasped hands, whose lift may land on the other hand) is

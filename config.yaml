@@ -95,6 +95,8 @@ vit_features:
   landmark_agree_radius: 0.1
   landmark_min_confidence: 0.5
   landmark_turns: true     # also read the crops turned by 90/180/270 degrees; kept where more landmarks are usable (a person lying down)
+  landmark_wide_margin: 2.0  # fewer than 3 usable landmarks: read again with crops twice the silhouette's square
+  landmark_wide_min_usable: 6  # ... kept only with this many usable (a SHREC'07 hand gets 5)
   landmark_side_check: true  # a foot/hand landmark that lies on the other side's limb is not used
   landmark_sigma: 0.15
 

@@ -43,6 +43,8 @@ LANDMARK_NAMES = (
 )
 USED = (0, 7, 8, 11, 12, 13, 14, 15, 16, 19, 20, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32)
 INPUT_SIZE = 256
+# fewer usable landmarks than this (the cones need three): a shape is read again with wider crops
+TOO_FEW = 3
 
 
 class PoseError(NssmError):
@@ -149,13 +151,14 @@ def weighted_medoid(points: np.ndarray, weights: np.ndarray) -> int:
     return int(np.argmin(d @ weights))
 
 
-def _view_lifts(V, F, views: dict, v: int, landmarker: PoseLandmarker, params: dict, quarter_turns: int):
+def _view_lifts(V, F, views: dict, v: int, landmarker: PoseLandmarker, params: dict, quarter_turns: int,
+                margin: float = 1.25):
     """One view's detection: ``(pose score, {slot: (face, bary, xyz, weight)})``; the dict is empty where the
     model sees no foreground or scores the view below ``landmark_min_score``."""
     from nssm.views.render import lift_pixels
 
     face_id = np.asarray(views["face_id"][v])
-    found = landmarker.detect(views["rgb"][v], face_id >= 0, quarter_turns=quarter_turns)
+    found = landmarker.detect(views["rgb"][v], face_id >= 0, margin=margin, quarter_turns=quarter_turns)
     if found is None:
         return 0.0, {}
     pixels, visibility, presence, score = found
@@ -243,6 +246,14 @@ def shape_landmarks(V, F, views: dict, landmarker: PoseLandmarker, params: dict,
     TOSCA's humans and gorillas; 0.0-0.74 on SHREC'07's glasses, airplane, hand, plier, bird, teddy, fish and
     armadillo and on the toy creatures, whose single views can still score high), and ``n_turned``.
 
+    With ``landmark_wide_margin`` set, a shape left with fewer than :data:`TOO_FEW` usable landmarks is read again
+    with crops that many times its silhouette's bounding square (and turned, with ``landmark_turns``), and that
+    result is used where it has at least ``landmark_wide_min_usable`` usable landmarks and more than before
+    (``margin``: the crop margin used). Why: TOSCA's gorilla_04 sits with its hands over its head; in crops 1.25
+    times its silhouette the model scores the views 0.27 in the median (no person), in crops twice as wide 1.0,
+    with 8 landmarks usable, all within 0.1 sqrt(area) of their ground-truth places. The floor keeps SHREC'07's
+    non-human shapes out: wide crops make a hand (184) a person with 5 usable landmarks, two fish 3 and 2.
+
     With ``landmark_turns`` on, the model also reads every crop turned by 90, 180 and 270 degrees, each view
     keeps the turn :func:`choose_turns` picks, and that result replaces the upright one where it has more usable
     landmarks (:func:`n_usable`). Why: a person lying down (TOSCA's woman_06) lies across every view of the yaw
@@ -266,27 +277,47 @@ def shape_landmarks(V, F, views: dict, landmarker: PoseLandmarker, params: dict,
     first = [_view_lifts(V, F, views, v, landmarker, params, 0)
              for v in tqdm(upright, desc="pose landmarks", unit="view", disable=not progress)]
 
-    def result(per_view):
+    def result(per_view, margin):
         out = _landmarks_from_lifts([lifts for _, lifts in per_view], sqrt_area, agree)
         scores = [score for score, _ in per_view]
         out["n_views"], out["n_views_posed"] = int(len(upright)), int(sum(score >= params["landmark_min_score"]
                                                                         for score, _ in per_view))
         out["median_score"] = float(np.median(scores)) if scores else 0.0
+        out["n_turned"], out["margin"] = 0, float(margin)
         return out
 
-    out = result(first)
-    out["n_turned"] = 0
-    if not params["landmark_turns"] or not len(upright):
+    def turned(upright_reads, margin, desc):
+        """The result with each view's crop turn chosen by :func:`choose_turns`."""
+        reads = [[upright_reads[i]] + [_view_lifts(V, F, views, v, landmarker, params, t, margin) for t in (1, 2, 3)]
+                 for i, v in enumerate(tqdm(upright, desc=desc, unit="view", disable=not progress))]
+        turns = choose_turns([[lifts for _, lifts in c] for c in reads], agree * sqrt_area)
+        out = result([c[t] for c, t in zip(reads, turns)], margin)
+        out["n_turned"] = int(np.count_nonzero(turns))
         return out
-    turned = [[first[i]] + [_view_lifts(V, F, views, v, landmarker, params, t) for t in (1, 2, 3)]
-              for i, v in enumerate(tqdm(upright, desc="pose landmarks, turned crops", unit="view",
-                                         disable=not progress))]
-    turns = choose_turns([[lifts for _, lifts in c] for c in turned], agree * sqrt_area)
-    second = result([c[t] for c, t in zip(turned, turns)])
-    second["n_turned"] = int(np.count_nonzero(turns))
-    log.info("landmarks: %d usable upright, %d with turned crops (%d of %d views turned)", n_usable(out, params),
-             n_usable(second, params), second["n_turned"], len(upright))
-    return second if n_usable(second, params) > n_usable(out, params) else out
+
+    best = result(first, 1.25)
+    if not len(upright):
+        return best
+    if params["landmark_turns"]:
+        second = turned(first, 1.25, "pose landmarks, turned crops")
+        log.info("landmarks: %d usable upright, %d with turned crops (%d of %d views turned)", n_usable(best, params),
+                 n_usable(second, params), second["n_turned"], len(upright))
+        if n_usable(second, params) > n_usable(best, params):
+            best = second
+    wide = params["landmark_wide_margin"]
+    if wide and n_usable(best, params) < TOO_FEW:
+        wide_first = [_view_lifts(V, F, views, v, landmarker, params, 0, wide)
+                      for v in tqdm(upright, desc="pose landmarks, wide crops", unit="view", disable=not progress)]
+        third = result(wide_first, wide)
+        if params["landmark_turns"]:
+            third_turned = turned(wide_first, wide, "pose landmarks, wide turned crops")
+            if n_usable(third_turned, params) > n_usable(third, params):
+                third = third_turned
+        log.info("landmarks: %d usable, %d with crops %.2g times the silhouette (%d needed)", n_usable(best, params),
+                 n_usable(third, params), wide, params["landmark_wide_min_usable"])
+        if n_usable(third, params) >= params["landmark_wide_min_usable"] and n_usable(third, params) > n_usable(best, params):
+            best = third
+    return best
 
 
 def landmark_fields(V, F, views: dict, params: dict, threads: int, root) -> dict:
@@ -301,7 +332,7 @@ def landmark_fields(V, F, views: dict, params: dict, threads: int, root) -> dict
     if rule == "off":
         empty = no_landmark_arrays(len(V), len(views["face_id"]), gh, gw)
         return {"rule": rule, "sha256": "", "n_views": 0, "n_views_posed": 0, "median_score": 0.0, "n_turned": 0,
-                "crossed": np.zeros(len(USED), bool),
+                "margin": 0.0, "crossed": np.zeros(len(USED), bool),
                 "face": empty["landmark_face"], "bary": empty["landmark_bary"],
                 "confidence": empty["landmark_confidence"], "n_lifts": empty["landmark_lifts"],
                 "usable": empty["landmark_usable"], "vertex": empty["vertex_landmark"], "patch": empty["patch_landmark"]}
@@ -322,7 +353,8 @@ def landmark_fields(V, F, views: dict, params: dict, threads: int, root) -> dict
     patch = patch_vertex_field(V, F, views, vertex, int(params["patch_size"]))
     return {"rule": rule, "sha256": landmarker.sha256, "n_views": found["n_views"],
             "n_views_posed": found["n_views_posed"], "median_score": found["median_score"],
-            "n_turned": found["n_turned"], "crossed": crossed, "face": found["face"], "bary": found["bary"],
+            "n_turned": found["n_turned"], "margin": found["margin"], "crossed": crossed, "face": found["face"],
+            "bary": found["bary"],
             "confidence": found["confidence"], "n_lifts": found["n_lifts"], "usable": usable, "vertex": vertex,
             "patch": patch}
 

@@ -299,3 +299,31 @@ def test_a_limb_landmark_on_the_other_sides_limb_is_flagged():
     assert sorted(names[k] for k in np.flatnonzero(crossed)) == ["left_index", "left_wrist", "right_foot_index"]
     candidates[names.index("right_foot_index")] = False
     assert not crossed_landmarks(V, F, face, bary, candidates)[names.index("right_foot_index")]
+
+
+@pytest.mark.parametrize("n_wide, margin", [(7, 2.0), (5, 1.25)])
+def test_wide_crops_are_used_only_where_they_find_enough_landmarks(monkeypatch, n_wide, margin):
+    """A stand-in for the model that sees nothing in crops 1.25 times the silhouette and ``n_wide`` landmarks,
+    the same in every view, in crops twice as wide: the wide result is kept with 7 usable landmarks, not with 5
+    (landmark_wide_min_usable 6); a shape with three usable landmarks is never read wide."""
+    import nssm.views.pose as pose
+    from conftest import icosphere
+
+    V, F = icosphere(2)
+    reads = []
+
+    def fake_view_lifts(V, F, views, v, landmarker, params, quarter_turns, margin=1.25):
+        reads.append(margin)
+        n = n_wide if margin > 1.25 else n_upright
+        return (1.0 if n else 0.1), {s: (s, np.eye(3)[0], V[F[s, 0]], 1.0) for s in range(n)}
+
+    monkeypatch.setattr(pose, "_view_lifts", fake_view_lifts)
+    views = {"n_roll": 10, "roll_index": np.full(6, 5)}  # six upright views
+    params = {**FEATURES, "landmark_turns": False, "landmark_wide_margin": 2.0, "landmark_wide_min_usable": 6}
+    n_upright = 0
+    found = pose.shape_landmarks(V, F, views, None, params, progress=False)
+    assert found["margin"] == margin and pose.n_usable(found, params) == (n_wide if margin > 1.25 else 0)
+    reads.clear()
+    n_upright = 3
+    found = pose.shape_landmarks(V, F, views, None, params, progress=False)
+    assert found["margin"] == 1.25 and pose.n_usable(found, params) == 3 and set(reads) == {1.25}

@@ -319,6 +319,23 @@ properties:
           landmarks agree best with the other views', and use that where it gives more usable landmarks than the upright
           crops (a person lying down lies across every view: TOSCA's woman_06 gets 0 usable upright, 9 turned;
           nssm.views.pose.shape_landmarks). About 4 s more per shape.
+      landmark_wide_margin:
+        type: number
+        minimum: 0
+        default: 2.0
+        description: >-
+          0: off. Else a shape left with fewer than three usable landmarks is read again with crops this many times its
+          silhouette's bounding square (1.25 otherwise), turned too with landmark_turns, and that result is used where it
+          gives at least landmark_wide_min_usable usable landmarks and more than before (TOSCA's gorilla_04, sitting with
+          its hands over its head: median pose score 0.27 -> 1.0, 0 -> 8 landmarks usable, all within 0.1 sqrt(area) of
+          their ground-truth places). Recorded as landmark_crop_margin.
+      landmark_wide_min_usable:
+        type: integer
+        minimum: 1
+        default: 6
+        description: >-
+          The wide crops' result counts only with this many usable landmarks: on SHREC'07's non-human shapes they make a
+          hand a person with 5 usable landmarks and two fish with 3 and 2.
       landmark_side_check:
         type: boolean
         default: true

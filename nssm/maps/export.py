@@ -121,9 +121,10 @@ def to_input_numbering(face, bary, src: IntakeIndex, tgt: IntakeIndex, tgt_input
     bary_in[on_input] = np.take_along_axis(bary[on_input], match.argmax(axis=2), axis=1)
     if project.any():
         face_out[project], bary_in[project] = _project_onto_input(face[project], bary[project], tgt, V_in, F_in)
-    point = barycentric_interpolate(V_in, F_in[face_out], np.arange(len(face_out)), bary_in)
-    nearest = np.argmin(np.linalg.norm(V_in[F_in[face_out]] - point[:, None, :], axis=2), axis=1)
-    vertex = F_in[face_out][np.arange(len(face_out)), nearest]
+    corners = F_in[face_out]
+    point = barycentric_interpolate(V_in, corners, np.arange(len(face_out)), bary_in)
+    nearest = np.argmin(np.linalg.norm(V_in[corners] - point[:, None, :], axis=2), axis=1)
+    vertex = corners[np.arange(len(face_out)), nearest]
 
     rows = src.vertex_from_input
     kept = rows >= 0

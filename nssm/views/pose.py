@@ -43,6 +43,7 @@ LANDMARK_NAMES = (
 )
 USED = (0, 7, 8, 11, 12, 13, 14, 15, 16, 19, 20, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32)
 INPUT_SIZE = 256
+CROP_MARGIN = 1.25  # the crop: the silhouette's bounding square scaled by this (landmark_wide_margin: wider)
 # fewer usable landmarks than this (the cones need three): a shape is read again with wider crops
 TOO_FEW = 3
 
@@ -89,7 +90,7 @@ class PoseLandmarker:
             raise PoseError(f"{path}: outputs {sorted(outputs)} lack (1, 195) landmarks and (1, 1) presence")
         self._landmarks, self._score = outputs[(1, 195)], outputs[(1, 1)]
 
-    def detect(self, rgb: np.ndarray, foreground: np.ndarray, margin: float = 1.25, quarter_turns: int = 0):
+    def detect(self, rgb: np.ndarray, foreground: np.ndarray, margin: float = CROP_MARGIN, quarter_turns: int = 0):
         """``rgb (h,w,3) uint8`` and its ``foreground (h,w) bool`` -> ``(pixels (33,2) x right / y down,
         visibility (33,), presence (33,), pose score)``, probabilities in [0,1]; None without foreground.
 
@@ -106,7 +107,7 @@ class PoseLandmarker:
         x0, y0 = cx - side / 2.0, cy - side / 2.0
         image = Image.fromarray(np.ascontiguousarray(rgb))
         scale = side / INPUT_SIZE
-        if quarter_turns % 4 == 0:
+        if quarter_turns % 4 == 0:  # EXTENT, as before turns existed: upright crops stay bit-identical
             crop = image.transform((INPUT_SIZE, INPUT_SIZE), Image.Transform.EXTENT, (x0, y0, x0 + side, y0 + side),
                                    Image.Resampling.BILINEAR)
             to_image = None
@@ -152,7 +153,7 @@ def weighted_medoid(points: np.ndarray, weights: np.ndarray) -> int:
 
 
 def _view_lifts(V, F, views: dict, v: int, landmarker: PoseLandmarker, params: dict, quarter_turns: int,
-                margin: float = 1.25):
+                margin: float = CROP_MARGIN):
     """One view's detection: ``(pose score, {slot: (face, bary, xyz, weight)})``; the dict is empty where the
     model sees no foreground or scores the view below ``landmark_min_score``."""
     from nssm.views.render import lift_pixels
@@ -185,26 +186,27 @@ def _view_lifts(V, F, views: dict, v: int, landmarker: PoseLandmarker, params: d
     return score, lifts
 
 
-def _agreement(a: dict, b: dict, radius: float) -> int:
-    """How many landmarks two views' lifts put within ``radius`` of each other."""
-    return sum(int(np.linalg.norm(a[s][2] - b[s][2]) <= radius) for s in a.keys() & b.keys())
-
-
 def choose_turns(candidates: list, radius: float, rounds: int = 2) -> list:
     """Per view, the crop turn whose lifts agree best with the other views': ``candidates[v][t]`` is view v's
     lifts under turn t (a dict as :func:`_view_lifts` gives); returns one turn per view (0 on ties).
 
-    The first round counts, for each candidate, the landmarks on which it agrees with the best-agreeing turn of
-    every other view; later rounds compare with the other views' chosen turns only. A wrong turn's landmarks
-    scatter over the body, the right turns' fall together, so the right ones gather the most agreement."""
-    n = len(candidates)
-    support = [[sum(max(_agreement(c, other, radius) for other in candidates[w]) for w in range(n) if w != v)
-                for c in candidates[v]] for v in range(n)]
-    chosen = [int(np.argmax(s)) for s in support]
+    Two views' lifts agree on a landmark both have within ``radius``. The first round counts, for each
+    candidate, the landmarks on which it agrees with the best-agreeing turn of every other view; later rounds
+    compare with the other views' chosen turns only. A wrong turn's landmarks scatter over the body, the right
+    turns' fall together, so the right ones gather the most agreement."""
+    n, n_turns = len(candidates), max((len(c) for c in candidates), default=0)
+    xyz = np.full((n, n_turns, len(USED), 3), np.nan)
+    for v, reads in enumerate(candidates):
+        for t, lifts in enumerate(reads):
+            for slot, lift in lifts.items():
+                xyz[v, t, slot] = lift[2]
+    squared = sum((xyz[:, :, None, None, :, c] - xyz[None, None, :, :, :, c]) ** 2 for c in range(3))
+    agree = (np.sqrt(squared) <= radius).sum(axis=-1)  # [v, t, w, u]; NaN (a landmark missing) never agrees
+    agree[np.arange(n), :, np.arange(n), :] = 0  # a view does not vote for itself
+    chosen = agree.max(axis=3).sum(axis=2).argmax(axis=1)
     for _ in range(rounds - 1):
-        chosen = [int(np.argmax([sum(_agreement(c, candidates[w][chosen[w]], radius) for w in range(n) if w != v)
-                                 for c in candidates[v]])) for v in range(n)]
-    return chosen
+        chosen = agree[:, :, np.arange(n), chosen].sum(axis=2).argmax(axis=1)
+    return [int(t) for t in chosen]
 
 
 def _landmarks_from_lifts(per_view: list, sqrt_area: float, agree_radius: float) -> dict:
@@ -227,11 +229,15 @@ def _landmarks_from_lifts(per_view: list, sqrt_area: float, agree_radius: float)
     return out
 
 
+def usable_landmarks(found: dict, params: dict) -> np.ndarray:
+    """``(K,) bool``: the landmarks of :func:`shape_landmarks`' result that pass the person gate
+    (``landmark_min_median_score``) and the confidence floor (``landmark_min_confidence``)."""
+    person = found["median_score"] >= params["landmark_min_median_score"]
+    return (np.asarray(found["confidence"]) >= params["landmark_min_confidence"]) & person
+
+
 def n_usable(found: dict, params: dict) -> int:
-    """Landmarks that pass the person gate and the confidence floor (what vit-features marks usable)."""
-    if found["median_score"] < params["landmark_min_median_score"]:
-        return 0
-    return int((found["confidence"] >= params["landmark_min_confidence"]).sum())
+    return int(usable_landmarks(found, params).sum())
 
 
 def shape_landmarks(V, F, views: dict, landmarker: PoseLandmarker, params: dict, progress: bool = True) -> dict:
@@ -246,21 +252,21 @@ def shape_landmarks(V, F, views: dict, landmarker: PoseLandmarker, params: dict,
     TOSCA's humans and gorillas; 0.0-0.74 on SHREC'07's glasses, airplane, hand, plier, bird, teddy, fish and
     armadillo and on the toy creatures, whose single views can still score high), and ``n_turned``.
 
-    With ``landmark_wide_margin`` set, a shape left with fewer than :data:`TOO_FEW` usable landmarks is read again
-    with crops that many times its silhouette's bounding square (and turned, with ``landmark_turns``), and that
-    result is used where it has at least ``landmark_wide_min_usable`` usable landmarks and more than before
-    (``margin``: the crop margin used). Why: TOSCA's gorilla_04 sits with its hands over its head; in crops 1.25
-    times its silhouette the model scores the views 0.27 in the median (no person), in crops twice as wide 1.0,
-    with 8 landmarks usable, all within 0.1 sqrt(area) of their ground-truth places. The floor keeps SHREC'07's
-    non-human shapes out: wide crops make a hand (184) a person with 5 usable landmarks, two fish 3 and 2.
-
     With ``landmark_turns`` on, the model also reads every crop turned by 90, 180 and 270 degrees, each view
     keeps the turn :func:`choose_turns` picks, and that result replaces the upright one where it has more usable
     landmarks (:func:`n_usable`). Why: a person lying down (TOSCA's woman_06) lies across every view of the yaw
     circle; the model, given her sideways, scores most views 0.9-1.0 yet puts the landmarks 0.2-0.5 sqrt(area)
     off, and none reaches the confidence floor; stood up by the right turn, the same views put them 0.05-0.15
-    off. On the 47 FAUST, SHREC'19 and TOSCA shapes tried, every one standing, sitting or crouching upright kept
-    its upright result. ``n_turned``: views whose chosen turn is not 0 (0 where the upright result was kept).
+    off. Of 45 FAUST, SHREC'19 and TOSCA shapes, 41 keep their upright result. ``n_turned``: views whose chosen
+    turn is not 0 (0 where the upright result was kept).
+
+    With ``landmark_wide_margin`` set, a shape left with fewer than :data:`TOO_FEW` usable landmarks is read again
+    with crops that many times its silhouette's bounding square (turned too, as above), and that result is used
+    where it has at least ``landmark_wide_min_usable`` usable landmarks and more than before (``margin``: the crop
+    margin used). Why: TOSCA's gorilla_04 sits with its hands over its head; in crops 1.25 times its silhouette
+    the model scores the views 0.27 in the median (no person), in crops twice as wide 1.0, with 7 landmarks
+    usable. The floor keeps SHREC'07's non-human shapes out: wide crops make a hand (184) a person with 5 usable
+    landmarks, two fish 3 and 2.
     """
     from tqdm import tqdm
 
@@ -274,8 +280,6 @@ def shape_landmarks(V, F, views: dict, landmarker: PoseLandmarker, params: dict,
                              & (np.abs(rolls[np.clip(roll_index, 0, n_roll - 1)]) <= params["landmark_max_roll_deg"]))
     sqrt_area = float(np.sqrt(face_areas(V, F).sum()))
     agree = params["landmark_agree_radius"]
-    first = [_view_lifts(V, F, views, v, landmarker, params, 0)
-             for v in tqdm(upright, desc="pose landmarks", unit="view", disable=not progress)]
 
     def result(per_view, margin):
         out = _landmarks_from_lifts([lifts for _, lifts in per_view], sqrt_area, agree)
@@ -286,37 +290,29 @@ def shape_landmarks(V, F, views: dict, landmarker: PoseLandmarker, params: dict,
         out["n_turned"], out["margin"] = 0, float(margin)
         return out
 
-    def turned(upright_reads, margin, desc):
-        """The result with each view's crop turn chosen by :func:`choose_turns`."""
-        reads = [[upright_reads[i]] + [_view_lifts(V, F, views, v, landmarker, params, t, margin) for t in (1, 2, 3)]
-                 for i, v in enumerate(tqdm(upright, desc=desc, unit="view", disable=not progress))]
-        turns = choose_turns([[lifts for _, lifts in c] for c in reads], agree * sqrt_area)
-        out = result([c[t] for c, t in zip(reads, turns)], margin)
-        out["n_turned"] = int(np.count_nonzero(turns))
-        return out
+    def read(margin, desc):
+        """The landmarks from crops ``margin`` times the silhouette: upright, or with each view's turn chosen by
+        :func:`choose_turns` where that gives more usable ones."""
+        reads = [[_view_lifts(V, F, views, v, landmarker, params, 0, margin)]
+                 for v in tqdm(upright, desc=desc, unit="view", disable=not progress)]
+        out = result([r[0] for r in reads], margin)
+        if not params["landmark_turns"] or not len(upright):
+            return out
+        for r, v in zip(reads, tqdm(upright, desc=f"{desc}, turned", unit="view", disable=not progress)):
+            r += [_view_lifts(V, F, views, v, landmarker, params, t, margin) for t in (1, 2, 3)]
+        turns = choose_turns([[lifts for _, lifts in r] for r in reads], agree * sqrt_area)
+        turned = result([r[t] for r, t in zip(reads, turns)], margin)
+        turned["n_turned"] = int(np.count_nonzero(turns))
+        log.info("landmarks (crops %.2g times the silhouette): %d usable upright, %d turned (%d of %d views turned)",
+                 margin, n_usable(out, params), n_usable(turned, params), turned["n_turned"], len(upright))
+        return turned if n_usable(turned, params) > n_usable(out, params) else out
 
-    best = result(first, 1.25)
-    if not len(upright):
-        return best
-    if params["landmark_turns"]:
-        second = turned(first, 1.25, "pose landmarks, turned crops")
-        log.info("landmarks: %d usable upright, %d with turned crops (%d of %d views turned)", n_usable(best, params),
-                 n_usable(second, params), second["n_turned"], len(upright))
-        if n_usable(second, params) > n_usable(best, params):
-            best = second
+    best = read(CROP_MARGIN, "pose landmarks")
     wide = params["landmark_wide_margin"]
-    if wide and n_usable(best, params) < TOO_FEW:
-        wide_first = [_view_lifts(V, F, views, v, landmarker, params, 0, wide)
-                      for v in tqdm(upright, desc="pose landmarks, wide crops", unit="view", disable=not progress)]
-        third = result(wide_first, wide)
-        if params["landmark_turns"]:
-            third_turned = turned(wide_first, wide, "pose landmarks, wide turned crops")
-            if n_usable(third_turned, params) > n_usable(third, params):
-                third = third_turned
-        log.info("landmarks: %d usable, %d with crops %.2g times the silhouette (%d needed)", n_usable(best, params),
-                 n_usable(third, params), wide, params["landmark_wide_min_usable"])
-        if n_usable(third, params) >= params["landmark_wide_min_usable"] and n_usable(third, params) > n_usable(best, params):
-            best = third
+    if wide and len(upright) and n_usable(best, params) < TOO_FEW:
+        widened = read(wide, "pose landmarks, wide crops")
+        if n_usable(widened, params) >= params["landmark_wide_min_usable"] and n_usable(widened, params) > n_usable(best, params):
+            best = widened
     return best
 
 
@@ -338,9 +334,8 @@ def landmark_fields(V, F, views: dict, params: dict, threads: int, root) -> dict
                 "usable": empty["landmark_usable"], "vertex": empty["vertex_landmark"], "patch": empty["patch_landmark"]}
     landmarker = PoseLandmarker(model_path, threads=threads)
     found = shape_landmarks(V, F, views, landmarker, params)
-    person = found["median_score"] >= params["landmark_min_median_score"]
-    usable = (found["confidence"] >= params["landmark_min_confidence"]) & person
-    if not person:
+    usable = usable_landmarks(found, params)
+    if found["median_score"] < params["landmark_min_median_score"]:
         log.info("landmarks: median pose score %.2f < %.2f over %d views: not a person, no landmark used",
                  found["median_score"], params["landmark_min_median_score"], found["n_views"])
     crossed = np.zeros(len(USED), bool)

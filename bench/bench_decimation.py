@@ -14,14 +14,13 @@ Say what else ran on the machine (``--load``).
 from __future__ import annotations
 
 import argparse
-import math
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from benchlib import command_line, publish
+from benchlib import benchmark_file, command_line, commit, publish
 
 REPO = Path(__file__).resolve().parents[1]
 PAIR = REPO / "data" / "toy"
@@ -29,14 +28,7 @@ PAIR = REPO / "data" / "toy"
 
 def _seconds(results: Path) -> float:
     """Sum of the jobs' seconds from Snakemake's benchmark files."""
-    total = 0.0
-    for tsv in results.rglob("*.tsv"):
-        try:
-            header, row = tsv.read_text().splitlines()[:2]
-            total += float(dict(zip(header.split("\t"), row.split("\t")))["s"])
-        except (OSError, ValueError, KeyError):
-            return math.nan
-    return total
+    return sum(benchmark_file(tsv)[0] for tsv in results.rglob("*.tsv"))
 
 
 def run(faces: int, results: Path) -> dict:
@@ -72,11 +64,9 @@ def main(argv=None) -> None:
     ap.add_argument("--load", default="not stated")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True,
-                            text=True).stdout.strip()
     rows = [run(n, args.results / f"faces_{n}") for n in args.faces]
     lines = ["# The toy pair with and without intake.decimate_to", "",
-             f"`{command_line()}` at commit {commit}; load: {args.load}.", "",
+             f"`{command_line()}` at commit {commit()}; load: {args.load}.", "",
              "creature_A.off has 2506 vertices / 5008 faces, creature_B.off 3018 / 6032. Error: mean 3D distance of "
              "the exported A -> B points (on creature_B.off, input numbering) from the dense ground truth's, / "
              "sqrt(area of B). Seconds: sum of the jobs' (intake to export-map).", "",

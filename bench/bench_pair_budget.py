@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from benchlib import command_line, publish
+from benchlib import benchmark_file, command_line, publish
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -29,19 +29,6 @@ SHAPE_STEPS = ("intake", "render-views", "vit-features")
 PAIR_STEPS = ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "overfit-fA", "overfit-fB",
               "distill-map", "refine-map")
 TARGET_DISTILL_S, TARGET_REFINE_S, TARGET_RSS_MB = 120.0, 180.0, 2048.0
-
-
-def _tsv(path: Path) -> tuple[float, float]:
-    """(seconds, max_rss MB) of a Snakemake benchmark file; NaNs when the job did not run."""
-    try:
-        header, row = path.read_text().splitlines()[:2]
-    except (OSError, ValueError):
-        return math.nan, math.nan
-    cells = dict(zip(header.split("\t"), row.split("\t")))
-    try:
-        return float(cells["s"]), float(cells["max_rss"])
-    except (KeyError, ValueError):
-        return math.nan, math.nan
 
 
 def run_pair(dataset: str, row: int, results: Path) -> dict:
@@ -68,9 +55,9 @@ def run_pair(dataset: str, row: int, results: Path) -> dict:
     steps = []
     for step in SHAPE_STEPS:
         for shape in dict.fromkeys((src, tgt)):
-            steps.append((f"{step} ({shape})", "shape", *_tsv(bench / "shapes" / shape / f"{step}.tsv")))
+            steps.append((f"{step} ({shape})", "shape", *benchmark_file(bench / "shapes" / shape / f"{step}.tsv")))
     for step in PAIR_STEPS:
-        steps.append((step, "pair", *_tsv(bench / "pairs" / src / tgt / f"{step}.tsv")))
+        steps.append((step, "pair", *benchmark_file(bench / "pairs" / src / tgt / f"{step}.tsv")))
     faces = []
     from nssm.artifact import read_artifact
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchlib import command_line, commit, dev_rows, publish
+from benchlib import benchmark_file, command_line, commit, dev_rows, publish
 from nssm.catalog import METHODS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -36,13 +36,6 @@ SEAMLESS = {m.name: m.map_stage for m in METHODS if m.ours and m.vertex_fields i
 SECONDS_COLUMN = {m.name: {"refine-map": "seconds_refine", "distill-map": "seconds_distill"}[m.map_stage]
                   for m in METHODS if m.ours}
 OUR_STAGES = ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim-B", "overfit-fB", "distill-map")
-
-
-def _seconds(tsv: Path) -> float:
-    try:
-        return float(tsv.read_text().splitlines()[1].split("\t")[0])
-    except (OSError, IndexError, ValueError):
-        return math.nan
 
 
 # SHREC'07 ships BIM's own per-landmark errors (not its maps): tabulated beside ours as a method of its own
@@ -97,9 +90,9 @@ def pair_row(results: Path, dataset: str, src: str, tgt: str, methods, stored=No
                 row[m]["inv2d"] = row[m]["flips"] / n_faces
             except NssmError:
                 row[m]["flips"] = row[m]["inv2d"] = math.nan
-    distill = sum(_seconds(bench / f"{s}.tsv") for s in OUR_STAGES)
+    distill = sum(benchmark_file(bench / f"{s}.tsv")[0] for s in OUR_STAGES)
     row["seconds_distill"] = distill
-    row["seconds_refine"] = distill + _seconds(bench / "refine-map.tsv")
+    row["seconds_refine"] = distill + benchmark_file(bench / "refine-map.tsv")[0]
     return row
 
 

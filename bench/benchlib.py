@@ -3,6 +3,7 @@
 The scripts run as ``python bench/<name>.py``, which puts this folder on ``sys.path``.
 """
 
+import math
 import shlex
 import sys
 from pathlib import Path
@@ -11,6 +12,19 @@ from pathlib import Path
 def command_line() -> str:
     """The command that produced a table, as a user would retype it."""
     return "python " + " ".join(shlex.quote(a) for a in sys.argv)
+
+
+def benchmark_file(path: Path) -> tuple[float, float]:
+    """(seconds, max_rss MB) of a Snakemake ``benchmark:`` file; NaNs where the job did not run."""
+    try:
+        header, row = Path(path).read_text().splitlines()[:2]
+    except (OSError, ValueError):
+        return math.nan, math.nan
+    cells = dict(zip(header.split("\t"), row.split("\t")))
+    try:
+        return float(cells["s"]), float(cells["max_rss"])
+    except (KeyError, ValueError):
+        return math.nan, math.nan
 
 
 def publish(lines: list[str], out: Path | None) -> str:

@@ -66,8 +66,9 @@ LAYOUTS = (
             *MAP_STAT_ATTRS,
             ("relayout_b", "B was cut and laid out again with its cones at the refined images of A's, h distilled afresh"),
             ("relayout_reason", "what was done about B's layout, and why"),
-            ("iterations", "iterations of the second distillation (0 when nothing was distilled)"),
-            ("train_seconds", "seconds of its training loop (0 when not refined)"),
+            ("iterations", "iterations of the second distillation (0 when nothing was distilled; kept where the final "
+                           "check undid it, as the time was spent)"),
+            ("train_seconds", "seconds of its training loop (0 when nothing was distilled; kept likewise)"),
             ("n_refined_matches", "matches it was distilled from"),
             ("zoomout_seconds", "seconds of the spectral part"),
             ("landmark_columns_json", "the body landmarks shared by A and B whose proximity fields guided ZoomOut "

@@ -1,0 +1,94 @@
+"""What an iteration of refine-map's second distillation costs, and what would make it cheaper.
+
+refine-map's second distillation (a fresh h onto B's new layout, B's piecewise-linear surface, 4000
+iterations) is the largest cost of a pair (`bench/results/pair_budget.md`: 166 of refine-map's 178 s on
+FAUST row 0). This times the same loop (:func:`nssm.maps.distill.distill` with refine-map's default
+settings) on a finished pair's cut-slim layouts and fuzzy matches, one torch thread, for a few hundred
+iterations, with one setting changed at a time; then the torch profiler's top operators of the default.
+Accuracy is not measured here: each alternative's effect on the maps needs a batch
+(`bench/results/refine_h_width_faust_r.md` for the width).
+
+    python bench/bench_refine_iteration.py --pair /tmp/budget/faust_r/pairs/tr_reg_002/tr_reg_007 \
+        --load "2 idle cores" --out bench/results/refine_iteration.md
+
+Run it with nothing else on the machine (say what ran in ``--load``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+from benchlib import command_line, commit, publish
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--pair", type=Path, required=True, help="a finished pair folder (cut-slim-A/B.h5, lift-matches.h5)")
+    ap.add_argument("--iterations", type=int, default=150)
+    ap.add_argument("--load", default="not stated")
+    ap.add_argument("--out", type=Path)
+    args = ap.parse_args(argv)
+    sys.path.insert(0, str(REPO))
+    import torch
+
+    from nssm.artifact import read_artifact
+    from nssm.config import section_defaults
+    from nssm.maps.distill import DistillParams, MapNetConfig, distill, read_cut_side
+
+    torch.set_num_threads(1)
+    cut_a, _ = read_cut_side(args.pair / "cut-slim-A.h5")
+    cut_b, _ = read_cut_side(args.pair / "cut-slim-B.h5")
+    m = read_artifact(args.pair / "lift-matches.h5", "lift-matches", fields=["src_face", "src_bary", "tgt_face", "tgt_bary"])
+    matches = {k: m[k] for k in ("src_face", "src_bary", "tgt_face", "tgt_bary")}
+    r, d = section_defaults("refine_map"), section_defaults("distill_map")
+    base = DistillParams(
+        iterations=args.iterations, lr=r["lr"], warmup=d["warmup"], n_matches=r["n_matches"], n_domain=d["n_domain"],
+        n_neighbours=d["n_neighbours"], neighbour_sigma=d["neighbour_sigma"], n_boundary=d["n_boundary"],
+        weight_matches=r["weight_matches"], weight_cones=r["weight_cones"], weight_seamless=r["weight_seamless"],
+        constraint_growth=r["constraint_growth"], weight_smooth=r["weight_smooth"], outlier_every=0, checkpoint_every=0)
+    width = r["h_width"]
+    cases = [
+        ("refine-map's defaults", base, width),
+        (f"n_matches {base.n_matches // 4}", dataclasses.replace(base, n_matches=base.n_matches // 4), width),
+        (f"n_domain {base.n_domain // 2}", dataclasses.replace(base, n_domain=base.n_domain // 2), width),
+        (f"h_width {width // 2}", base, width // 2),
+    ]
+    distill(cut_a, cut_b, matches, dataclasses.replace(base, iterations=10), seed=0, progress=False)  # warm-up
+    rows = []
+    for name, params, w in cases:
+        t = time.perf_counter()
+        distill(cut_a, cut_b, matches, params, seed=0, progress=False, model_config=MapNetConfig(width=w))
+        rate = params.iterations / (time.perf_counter() - t)
+        rows.append((name, rate))
+        print(f"{name}: {rate:.1f} it/s", flush=True)
+    from torch.profiler import ProfilerActivity, profile
+
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        distill(cut_a, cut_b, matches, dataclasses.replace(base, iterations=40), seed=0, progress=False,
+                model_config=MapNetConfig(width=width))
+    ops = sorted(prof.key_averages(), key=lambda e: -e.self_cpu_time_total)[:6]
+    total = sum(e.self_cpu_time_total for e in prof.key_averages())
+    lines = [
+        "# Cost of an iteration of refine-map's second distillation", "",
+        f"`{command_line()}` at commit {commit()}; load: {args.load}.", "",
+        f"Pair {args.pair.parent.name} -> {args.pair.name} "
+        f"({len(cut_a.faces)} and {len(cut_b.faces)} faces, {len(matches['src_face'])} fuzzy matches as the matches); "
+        f"{args.iterations} iterations each, 1 torch thread. At the default rate refine-map's "
+        f"{r['iterations']} iterations take {r['iterations'] / rows[0][1]:.0f} s.", "",
+        "| setting | it/s | x the default |", "|---|---|---|",
+        *(f"| {name} | {rate:.1f} | {rate / rows[0][1]:.2f} |" for name, rate in rows), "",
+        "Where the default's time goes (torch profiler, 40 iterations, self CPU time):", "",
+        "| operator | share |", "|---|---|",
+        *(f"| {e.key} | {100 * e.self_cpu_time_total / total:.0f} % |" for e in ops),
+    ]
+    publish(lines, args.out)
+
+
+if __name__ == "__main__":
+    main()

@@ -162,7 +162,6 @@ distill_map:
   weight_cones: 1.0e+6
   weight_seamless: 1.0e+6
   weight_smooth: 0.1
-  weight_landmarks: 0.0   # L1 term on the body landmarks found on both shapes (lift-matches' anchors)
   n_domain: 256
   n_neighbours: 1
   neighbour_sigma: 0.02

@@ -39,7 +39,8 @@ def main(argv=None) -> None:
 
     from nssm.artifact import read_artifact
     from nssm.config import section_defaults
-    from nssm.maps.distill import DistillParams, MapNetConfig, distill, read_cut_side
+    from nssm.maps.distill import MapNetConfig, distill, read_cut_side
+    from nssm.stages.refine_map import refine_distill_params
 
     torch.set_num_threads(1)
     cut_a, _ = read_cut_side(args.pair / "cut-slim-A.h5")
@@ -47,11 +48,10 @@ def main(argv=None) -> None:
     m = read_artifact(args.pair / "lift-matches.h5", "lift-matches", fields=["src_face", "src_bary", "tgt_face", "tgt_bary"])
     matches = {k: m[k] for k in ("src_face", "src_bary", "tgt_face", "tgt_bary")}
     r, d = section_defaults("refine_map"), section_defaults("distill_map")
-    base = DistillParams(
-        iterations=args.iterations, lr=r["lr"], warmup=d["warmup"], n_matches=r["n_matches"], n_domain=d["n_domain"],
-        n_neighbours=d["n_neighbours"], neighbour_sigma=d["neighbour_sigma"], n_boundary=d["n_boundary"],
-        weight_matches=r["weight_matches"], weight_cones=r["weight_cones"], weight_seamless=r["weight_seamless"],
-        constraint_growth=r["constraint_growth"], weight_smooth=r["weight_smooth"], outlier_every=0, checkpoint_every=0)
+    # B laid out again (refine-map's default path): a fresh h, so distill-map's warm-up; no outlier drops or
+    # checkpoints inside the timed loops
+    base = dataclasses.replace(refine_distill_params(r, d, warm_start=False), iterations=args.iterations,
+                               outlier_every=0, checkpoint_every=0)
     width = r["h_width"]
     cases = [
         ("refine-map's defaults", base, width),

@@ -364,8 +364,6 @@ class DistillParams:
     ``weight_cones / constraint_growth`` (and likewise ``weight_seamless``) at the first iteration to the full
     weights at the last (1 = constant, as upstream). A continuation: with the seams loose h follows
     accurate matches far sooner, and the full weights at the end close the seams again (refine-map).
-    ``weight_landmarks``: weight of the L1 term on the ``anchors`` of :func:`distill` (the body landmarks found on
-    both shapes), every anchor in every iteration, never dropped as an outlier (0 = off).
     ``neural_smoothness``: with neural surfaces, ``surface_map`` puts the smoothness term on the Jacobian of
     ``f_B o h o f_A^-1`` (:func:`surface_map_jacobian`), ``h`` on ``h``'s own (as with ``pl``).
     """
@@ -387,7 +385,6 @@ class DistillParams:
     outlier_fraction: float = 0.2
     match_weight_growth: float = 1.0
     constraint_growth: float = 1.0
-    weight_landmarks: float = 0.0
     checkpoint_every: int = 1_000
     jacobian: str = "analytic"
     neural_smoothness: str = "h"
@@ -491,7 +488,6 @@ def distill(
     stop_at: int | None = None,
     surfaces=None,
     initial_weights: np.ndarray | None = None,
-    anchors=None,
 ) -> DistillResult:
     """Fit ``h`` so that ``f_B(warp(h(P_A(src)))) ~ tgt`` under the fold/cone/seam/smooth terms.
 
@@ -506,8 +502,6 @@ def distill(
         initial_weights: a flat parameter vector of a :class:`MapNet` of ``model_config`` (e.g. a
             distill-map artifact's ``h_weights``) to start from instead of the identity (the
             refine-map stage's warm start); a checkpoint, when one exists, still wins.
-        anchors: :class:`Matches` the map must follow more closely than the fuzzy ones (the body landmarks),
-            under ``params.weight_landmarks`` (their term is off with None, no rows or weight 0).
     Raises:
         DistillNaNError: a loss term became NaN/inf (names the iteration and the term).
     """
@@ -520,10 +514,6 @@ def distill(
     p2d_np, q3d_np = match_points(cut_a, cut_b, matches)
     p2d, q3d = torch.as_tensor(p2d_np, dtype=dtype), torch.as_tensor(q3d_np, dtype=dtype)
     corners = torch.tensor(CORNERS, dtype=dtype)
-    use_anchors = anchors is not None and len(_field(anchors, "src_face")) > 0 and params.weight_landmarks > 0
-    if use_anchors:
-        pa_np, qa_np = match_points(cut_a, cut_b, anchors)
-        p_anchor, q_anchor = torch.as_tensor(pa_np, dtype=dtype), torch.as_tensor(qa_np, dtype=dtype)
 
     # what a checkpoint must agree on besides the settings: the start (identity or which warm-start
     # weights) and the matches themselves, so a resumed run never continues another run's optimisation
@@ -531,10 +521,7 @@ def distill(
 
     start_id = ("identity" if initial_weights is None
                 else hashlib.sha256(np.ascontiguousarray(initial_weights, dtype=np.float32).tobytes()).hexdigest()[:16])
-    matched = np.ascontiguousarray(p2d_np).tobytes() + np.ascontiguousarray(q3d_np).tobytes()
-    if use_anchors:
-        matched += np.ascontiguousarray(pa_np).tobytes() + np.ascontiguousarray(qa_np).tobytes()
-    matches_sha = hashlib.sha256(matched).hexdigest()[:16]
+    matches_sha = hashlib.sha256(np.ascontiguousarray(p2d_np).tobytes() + np.ascontiguousarray(q3d_np).tobytes()).hexdigest()[:16]
     torch.manual_seed(seed)
     model = MapNet(model_config)
     if initial_weights is not None:
@@ -548,7 +535,7 @@ def distill(
     rng = np.random.default_rng(seed)
     remaining = np.ones(len(p2d), dtype=bool)
     match_weight = params.weight_matches
-    curves = {t: [] for t in (*TERMS, *(("landmarks",) if use_anchors else ()), "total")}
+    curves = {t: [] for t in (*TERMS, "total")}
     start = 0
     if checkpoint_path is not None and os.path.exists(checkpoint_path):
         from nssm.checkpoint import load_checkpoint  # weights only: a planted checkpoint runs no code
@@ -625,16 +612,12 @@ def distill(
         bp, bq, bpiv, bang = sample_boundary_twins(params.n_boundary, gen, dtype)
         terms = loss_terms(model, surf_b, p2d[batch], q3d[batch], x, x_nb, bp, bq, bpiv, bang, corners, params.jacobian,
                             surf_a=surf_a if params.neural_smoothness == "surface_map" else None)
-        if use_anchors:
-            terms["landmarks"] = match_loss(surf_b(seamless_warp(model(p_anchor))), q_anchor)
         for name, value in terms.items():
             if not torch.isfinite(value):
                 raise DistillNaNError(it, name, float(value.detach()))
         scale = _constraint_scale(params, it)
         total = match_weight * terms["matches"] + sum(
             weights[k] * (scale if k in ("cones", "seamless") else 1.0) * terms[k] for k in weights)
-        if use_anchors:
-            total = total + params.weight_landmarks * terms["landmarks"]
         opt.zero_grad(set_to_none=True)
         total.backward()
         opt.step()
@@ -826,8 +809,6 @@ def result_arrays(result: DistillResult, cut_a: CutSide, cut_b: CutSide, n_a: in
     maps = extract_maps(result.model, cut_a, cut_b, n_a, n_b, untangle_folds=untangle_folds)
     arrays = {k: maps[k] for k in DENSE_MAP_KEYS}
     arrays.update({f"loss_{t}": np.asarray(result.losses[t], dtype=np.float64) for t in LOSS_TERMS})
-    if "landmarks" in result.losses:
-        arrays["loss_landmarks"] = np.asarray(result.losses["landmarks"], dtype=np.float64)
     arrays["mapped_uv_a"] = np.asarray(maps["mapped_uv_a"], dtype=np.float64)
     arrays["h_weights"] = torch.nn.utils.parameters_to_vector(result.model.parameters()).detach().numpy().astype(np.float32)
     return arrays, map_stats(maps)

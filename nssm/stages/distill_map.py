@@ -36,8 +36,6 @@ LAYOUTS = (
         fields=DENSE_MAP_FIELDS + (
             *loss_fields(optional=False),
             Field("remaining_matches", "bool", ("k",), "matches kept after the outlier drops"),
-            Field("loss_landmarks", "float64", ("it",), "L1 term on the body-landmark anchors (where there were "
-                  "any and distill_map.weight_landmarks > 0)", optional=True),
             Field("mapped_uv_a", "float64", ("n_cut_a", 2), "h of every cut vertex of A (before the warp)"),
             Field("h_weights", "float32", ("p",), "parameters of h, flattened in module order"),
         ),
@@ -46,7 +44,6 @@ LAYOUTS = (
             ("surface", "what h was distilled against: pl or neural"),
             ("iterations", "iterations run"),
             ("train_seconds", "seconds of the training loop"),
-            ("n_landmark_anchors", "body-landmark anchors the map was held to (0: none, or weight_landmarks 0)"),
             ("h_config_json", "MapNet configuration, to rebuild h from h_weights"),
         ),
     ),
@@ -66,12 +63,11 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     cut_b, art_b = read_cut_side(inputs["cut_b"])
     m = read_artifact(inputs["matches"], "lift-matches")
     matches = {k: m[k] for k in ("src_face", "src_bary", "tgt_face", "tgt_bary")}
-    anchors = landmark_anchors(m)
     # Snakemake does not own the checkpoint, so it survives a killed job and the rerun resumes from it
     # (same result as an uninterrupted run with the same seed).
     checkpoint = ctx.checkpoint_path(out)
     result = distill(cut_a, cut_b, matches, distill_params(params), seed=params["seed"], checkpoint_path=checkpoint,
-                     surfaces=surfaces, anchors=anchors)
+                     surfaces=surfaces)
     arrays, stats = result_arrays(result, cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
                                   int(art_b["vertex_origin"].max()) + 1)
     arrays["remaining_matches"] = np.asarray(result.remaining, dtype=bool)
@@ -83,9 +79,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     write_artifact(
         out, "distill-map", arrays, params=params, seed=params["seed"], inputs=recorded,
         attrs={**stats, "surface": params["surface"], "iterations": int(result.iterations),
-               "train_seconds": float(result.seconds),
-               "n_landmark_anchors": int(len(anchors["src_face"])) if anchors and params["weight_landmarks"] > 0 else 0,
-               "h_config_json": json.dumps(result.model_config.__dict__)},
+               "train_seconds": float(result.seconds), "h_config_json": json.dumps(result.model_config.__dict__)},
         code_fingerprint=ctx.fingerprint, clock=ctx.clock,
     )
     checkpoint.unlink(missing_ok=True)
@@ -93,13 +87,6 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
              result.iterations, result.seconds, result.losses["matches"][-1], int(result.remaining.sum()),
              stats["n_flipped"], stats["n_overlap"])
     return stats
-
-
-def landmark_anchors(matches_artifact):
-    """The body-landmark anchors a lift-matches artifact holds (``None`` in one written before them)."""
-    if "landmark_src_face" not in matches_artifact:
-        return None
-    return {k: matches_artifact[f"landmark_{k}"] for k in ("src_face", "src_bary", "tgt_face", "tgt_bary")}
 
 
 def distill_params(params: dict):

@@ -38,12 +38,6 @@ LAYOUTS = (
             Field("view", "int64", ("k",), "view of A the match comes from"),
             Field("similarity", "float32", ("k",), "cosine similarity of the two patches"),
             Field("mutual", "bool", ("k",), "the pair is a mutual nearest neighbour (found in both directions)"),
-            Field("landmark_src_face", "int64", ("l",), "face of A of each body landmark found on both shapes and "
-                  "touching no other part on either (nssm.views.pose.cone_landmark_pairs): distill-map's anchors",
-                  optional=True),
-            Field("landmark_src_bary", "float64", ("l", 3), "its barycentric coordinates on A", optional=True),
-            Field("landmark_tgt_face", "int64", ("l",), "the same landmark's face of B", optional=True),
-            Field("landmark_tgt_bary", "float64", ("l", 3), "its barycentric coordinates on B", optional=True),
         ),
         attrs=(
             ("shift", "alignment shift used"),
@@ -53,7 +47,6 @@ LAYOUTS = (
             ("backend", "feature backend of both shapes"),
             ("landmark_columns_json", "the body landmarks usable on both shapes whose proximity was appended to the "
                                       "descriptors (names; empty with landmarks off or landmark_weight 0)"),
-            ("landmark_anchors_json", "the body landmarks of landmark_src_face (names, in its order)"),
         ),
     ),
 )
@@ -89,34 +82,15 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         raise MatchingError(f"{align_path}: zero matches survived lifting over {len(va['yaw_index'])} views "
                             f"({result['n_views_without_foreground']} views without foreground); check the renders")
     n_empty = result.pop("n_views_without_foreground")
-    anchors, anchor_columns = landmark_anchors(fa, fb, ma, mb)
-    result.update(anchors)
     write_artifact(
         out, "lift-matches", result, params=params,
         inputs={"views_a": views_a, "views_b": views_b, "features_a": features_a, "features_b": features_b,
                 "intake_a": intake_a, "intake_b": intake_b, "align": align_path},
         attrs={"shift": int(align.attrs["shift"]), "n_views": len(va["yaw_index"]),
                "n_views_without_foreground": int(n_empty), "matches_per_view": n / len(va["yaw_index"]),
-               "backend": fa["backend"], "landmark_columns_json": landmark_names_json(columns),
-               "landmark_anchors_json": landmark_names_json(anchor_columns)},
+               "backend": fa["backend"], "landmark_columns_json": landmark_names_json(columns)},
         code_fingerprint=ctx.fingerprint, clock=ctx.clock,
     )
-    log.info("%d fuzzy matches (%.0f per view, %.0f%% mutual); %d body landmarks shared, %d of them anchors", n,
-             n / len(va["yaw_index"]), 100 * result["mutual"].mean(), len(columns), len(anchor_columns))
+    log.info("%d fuzzy matches (%.0f per view, %.0f%% mutual); %d body landmarks shared", n, n / len(va["yaw_index"]),
+             100 * result["mutual"].mean(), len(columns))
     return result
-
-
-def landmark_anchors(fa: dict, fb: dict, mesh_a: dict, mesh_b: dict) -> tuple[dict, list]:
-    """The ``landmark_*`` datasets of the body landmarks usable on both shapes and touching no other part
-    (:func:`nssm.views.pose.cone_landmark_pairs`; no rows without landmarks), and their columns."""
-    from nssm.views.pose import cone_landmark_pairs
-
-    pairs, columns = cone_landmark_pairs(fa, fb, mesh_a, mesh_b) if "landmark_usable" in fa else (None, [])
-    cols = np.asarray(columns, np.int64)
-    if pairs is None:
-        return {"landmark_src_face": np.zeros(0, np.int64), "landmark_src_bary": np.zeros((0, 3)),
-                "landmark_tgt_face": np.zeros(0, np.int64), "landmark_tgt_bary": np.zeros((0, 3))}, []
-    return {"landmark_src_face": np.asarray(fa["landmark_face"][cols], np.int64),
-            "landmark_src_bary": np.asarray(fa["landmark_bary"][cols], np.float64),
-            "landmark_tgt_face": np.asarray(fb["landmark_face"][cols], np.int64),
-            "landmark_tgt_bary": np.asarray(fb["landmark_bary"][cols], np.float64)}, columns

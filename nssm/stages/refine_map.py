@@ -80,12 +80,29 @@ LAYOUTS = (
 )
 
 
+def refine_distill_params(params: dict, distill_params: dict, warm_start: bool):
+    """The second distillation's settings: refine-map's own (``params``) where it has them, distill-map's
+    (``distill_params``, as its artifact recorded them) for the rest. A warm-started h skips the warm-up that a
+    fresh one (B laid out again, or another architecture) needs."""
+    from nssm.maps.distill import DistillParams
+
+    return DistillParams(
+        iterations=params["iterations"], lr=params["lr"], warmup=0 if warm_start else distill_params["warmup"],
+        n_matches=params["n_matches"], n_domain=distill_params["n_domain"],
+        n_neighbours=distill_params["n_neighbours"], neighbour_sigma=distill_params["neighbour_sigma"],
+        n_boundary=distill_params["n_boundary"], weight_matches=params["weight_matches"],
+        weight_fold=distill_params["weight_fold"], weight_cones=params["weight_cones"],
+        weight_seamless=params["weight_seamless"], constraint_growth=params["constraint_growth"],
+        weight_smooth=params["weight_smooth"], outlier_every=params["outlier_every"],
+        outlier_fraction=params["outlier_fraction"], checkpoint_every=distill_params["checkpoint_every"],
+    )
+
+
 def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     import torch
 
     from nssm.artifact import read_artifact, write_artifact
     from nssm.maps.distill import (
-        DistillParams,
         MapNetConfig,
         SurfaceInputError,
         distill,
@@ -137,16 +154,6 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
             if surface_b_path is None:
                 raise SurfaceInputError("distill-map used surface: neural: give refine-map the overfit-fB artifact (--surface-b)")
             surfaces = (None, FrozenSurface(read_surface(surface_b_path, "B")))
-        dp = DistillParams(
-            iterations=params["iterations"], lr=params["lr"], warmup=0, n_matches=params["n_matches"],
-            n_domain=dparams["n_domain"], n_neighbours=dparams["n_neighbours"],
-            neighbour_sigma=dparams["neighbour_sigma"], n_boundary=dparams["n_boundary"],
-            weight_matches=params["weight_matches"], weight_fold=dparams["weight_fold"], weight_cones=params["weight_cones"],
-            weight_seamless=params["weight_seamless"], constraint_growth=params["constraint_growth"],
-            weight_smooth=params["weight_smooth"],
-            outlier_every=params["outlier_every"], outlier_fraction=params["outlier_fraction"],
-            checkpoint_every=dparams["checkpoint_every"],
-        )
         octaves = params["fourier_octaves"]
         new_cut_b, new_cones_b, relayout_reason = None, None, "off (refine_map.relayout_b false)"
         if params["relayout_b"]:
@@ -156,12 +163,11 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
             cut_b, cones_b = new_cut_b, new_cones_b
             config = dataclasses.replace(map_net_config(d), width=params["h_width"])
             start, surfaces = None, None
-            dp = dataclasses.replace(dp, warmup=dparams["warmup"])
         elif octaves:  # a fresh h with Fourier input features: no warm start (another architecture)
             config, start = MapNetConfig(fourier_octaves=octaves, width=params["h_width"]), None
-            dp = dataclasses.replace(dp, warmup=dparams["warmup"])
         else:
             config, start = map_net_config(d), d["h_weights"]
+        dp = refine_distill_params(params, dparams, warm_start=start is not None)
         checkpoint = ctx.checkpoint_path(out)
         result = distill(cut_a, cut_b, matches, dp, seed=params["seed"], checkpoint_path=checkpoint,
                          model_config=config, surfaces=surfaces, initial_weights=start)

@@ -229,33 +229,6 @@ def test_match_loss_decreases_on_a_known_warp(sphere):
     assert np.abs(hp - w).mean() < 0.9 * np.abs(p - w).mean()  # h moved towards the warp
 
 
-def test_landmark_anchors_pull_the_map_and_are_off_at_weight_zero(sphere):
-    """Fuzzy matches say identity; three anchors, well inside the square, say their points sit 0.12 to the right: the
-    anchor term pulls h there, and at weight 0 the run is the one without anchors, bit for bit."""
-    _, _, _, side = sphere
-    surf = PLSurface(side.uv, side.faces, side.xyz)
-    f, b = random_matches(side, 400, seed=4)
-    centroids = side.uv[side.faces].mean(axis=1)
-    af = np.flatnonzero(np.linalg.norm(centroids, axis=1) < 0.5)[[0, 5, 10]]
-    ab = np.full((3, 3), 1.0 / 3.0)
-    p = centroids[af]
-    shifted = p + np.array([0.12, 0.0])
-    tf, tb = surf.locate(shifted)
-    anchors = Matches(af, ab, tf, tb)
-    params = dataclasses.replace(SMALL, iterations=150, lr=1e-3, weight_cones=0.0, weight_seamless=0.0)
-    plain = distill(side, side, Matches(f, b, f, b), params, seed=2, progress=False)
-    off = distill(side, side, Matches(f, b, f, b), params, seed=2, progress=False, anchors=anchors)
-    on = distill(side, side, Matches(f, b, f, b), dataclasses.replace(params, weight_landmarks=1e6), seed=2,
-                 progress=False, anchors=anchors)
-    assert set(off.losses) == set(plain.losses)
-    assert np.array_equal(off.losses["total"], plain.losses["total"])
-    assert "landmarks" in on.losses and on.losses["landmarks"][-10:].mean() < 0.5 * on.losses["landmarks"][0]
-    with torch.no_grad():
-        moved = on.model(torch.tensor(p, dtype=torch.float32)).numpy()
-        stayed = plain.model(torch.tensor(p, dtype=torch.float32)).numpy()
-    assert np.linalg.norm(moved - shifted, axis=1).max() < 0.06  # from 0.12
-    assert np.linalg.norm(stayed - p, axis=1).max() < 0.05
-
 def test_checkpoint_resume_is_deterministic(sphere, tmp_path):
     _, _, _, side = sphere
     f, b = random_matches(side, 300, seed=5)

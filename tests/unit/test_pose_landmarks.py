@@ -301,35 +301,6 @@ def test_a_limb_landmark_on_the_other_sides_limb_is_flagged():
     assert not crossed_landmarks(V, F, face, bary, candidates)[names.index("right_foot_index")]
 
 
-def test_the_anchors_are_the_shared_landmarks_that_touch_nothing():
-    """lift-matches' anchors: landmarks usable on both shapes, less those touching another part on either (the
-    bent capsule's tips touch on A), in column order with their own faces and barycentric coordinates."""
-    from nssm.stages.lift_matches import landmark_anchors
-
-    VA, FA, unbent = bent_capsule(0.03)
-    VB, FB, _ = bent_capsule(0.5)
-    picks = [int(np.argmax(unbent[:, 2])), int(np.argmin(unbent[:, 2])), int(np.argmin(np.abs(unbent[:, 2]))),
-             int(np.argmin(np.abs(unbent[:, 2] - 1.0)))]
-    faces = np.array([int(np.flatnonzero((FA == v).any(axis=1))[0]) for v in picks])
-    bary = np.array([(FA[f] == v).astype(float) for f, v in zip(faces, picks)])
-
-    def feats(usable):  # the same vertex numbering on both capsules: columns 0-3 hold the four points
-        K = len(USED)
-        out = {"landmark_face": np.full(K, -1), "landmark_bary": np.full((K, 3), np.nan),
-               "landmark_confidence": np.ones(K), "landmark_usable": np.zeros(K, bool)}
-        out["landmark_face"][:4], out["landmark_bary"][:4], out["landmark_usable"][:4] = faces, bary, usable
-        return out
-
-    anchors, columns = landmark_anchors(feats([True, True, True, False]), feats([True, True, True, True]),
-                                        {"vertices": VA, "faces": FA}, {"vertices": VB, "faces": FB})
-    assert columns == [2]
-    assert anchors["landmark_src_face"].tolist() == anchors["landmark_tgt_face"].tolist() == [faces[2]]
-    assert np.array_equal(anchors["landmark_src_bary"], bary[2:3])
-    none, none_columns = landmark_anchors(feats([False] * 4), feats([True] * 4), {"vertices": VA, "faces": FA},
-                                          {"vertices": VB, "faces": FB})
-    assert none_columns == [] and none["landmark_src_face"].shape == (0,) and none["landmark_tgt_bary"].shape == (0, 3)
-
-
 @pytest.mark.parametrize("n_wide, margin", [(7, 2.0), (5, 1.25)])
 def test_wide_crops_are_used_only_where_they_find_enough_landmarks(monkeypatch, n_wide, margin):
     """A stand-in for the model that sees nothing in crops 1.25 times the silhouette and ``n_wide`` landmarks,

@@ -706,12 +706,6 @@ properties:
         minimum: 0
         default: 1.0e+6
         description: alpha_4, seamless boundary term.
-      weight_landmarks:
-        type: number
-        minimum: 0
-        default: 0.0
-        description: Weight of an L1 term holding the map to the body landmarks found on both shapes (lift-matches'
-          landmark anchors, every one in every iteration, never dropped as an outlier); 0 = off.
       weight_smooth:
         type: number
         minimum: 0

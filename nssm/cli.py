@@ -73,6 +73,7 @@ class Context:
 
     fingerprint: str = ""
     threads: int = 1
+    device: str = "auto"
     options: dict = field(default_factory=dict)
     clock: StageClock = field(default_factory=StageClock)
     repo: Path = REPO
@@ -94,7 +95,7 @@ def main(spec: StageSpec, run: Callable, script: str, argv: list[str] | None = N
         roles = list(spec.inputs) + list(spec.optional_inputs)
         inputs = {role: getattr(args, role) for role in roles if getattr(args, role) is not None}
         (out_role,) = spec.outputs
-        ctx = Context(fingerprint=fingerprint, threads=args.threads,
+        ctx = Context(fingerprint=fingerprint, threads=args.threads, device=args.device,
                       options={o.dest: getattr(args, o.dest) for o in spec.options})
         run(inputs, getattr(args, out_role), params, ctx)
 
@@ -119,6 +120,10 @@ def stage_parser(stage: str, description: str, section: str | None) -> argparse.
         add_stage_arguments(parser, section)
     parser.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     parser.add_argument("--threads", type=int, default=1, help="threads for numeric libraries (torch, onnxruntime)")
+    parser.add_argument("--device", default=os.environ.get("NSSM_DEVICE", "auto"),
+                        help="where torch and onnxruntime compute: auto (the GPU where one is seen, else the CPU), cpu, "
+                        "cuda or cuda:N (default: $NSSM_DEVICE, which the workflow sets from its config key device, "
+                        "else auto; nssm.accel)")
     return parser
 
 

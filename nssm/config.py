@@ -72,7 +72,7 @@ def validate_config(config: dict) -> dict:
         entry.setdefault("limit", 0)
         entry.setdefault("overrides", {})
         for section, values in entry["overrides"].items():
-            if section not in schema["properties"] or section in ("run", "results", "datasets"):
+            if schema["properties"].get(section, {}).get("type") != "object" or section == "datasets":
                 raise ConfigError(f"config key 'datasets.{name}.overrides.{section}': not a stage section")
             validate_section(section, {**resolved[section], **values}, f"datasets.{name}.overrides.{section}")
     for name in run_datasets(resolved):

@@ -39,6 +39,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from nssm.accel import to_cpu
 from nssm.progress import tick as progress_tick
 from nssm.errors import NssmError
 from nssm.geometry.surface import PLSurface, TriangleLocator
@@ -471,7 +472,7 @@ def match_errors(model, surf_b, p2d: torch.Tensor, q3d: torch.Tensor, chunk: int
     with torch.no_grad():
         for i in range(0, len(p2d), chunk):
             pred = surf_b(seamless_warp(model(p2d[i : i + chunk])))
-            out.append(torch.linalg.norm(pred - q3d[i : i + chunk], dim=1).double().numpy())
+            out.append(torch.linalg.norm(pred - q3d[i : i + chunk], dim=1).double().cpu().numpy())
     err = np.concatenate(out) if out else np.zeros(0)
     return np.nan_to_num(err, nan=np.inf)
 
@@ -488,6 +489,7 @@ def distill(
     stop_at: int | None = None,
     surfaces=None,
     initial_weights: np.ndarray | None = None,
+    device=None,
 ) -> DistillResult:
     """Fit ``h`` so that ``f_B(warp(h(P_A(src)))) ~ tgt`` under the fold/cone/seam/smooth terms.
 
@@ -502,6 +504,8 @@ def distill(
         initial_weights: a flat parameter vector of a :class:`MapNet` of ``model_config`` (e.g. a
             distill-map artifact's ``h_weights``) to start from instead of the identity (the
             refine-map stage's warm start); a checkpoint, when one exists, still wins.
+        device: where the loop runs (a :class:`torch.device` or its name; None: the CPU). The batches are drawn on
+            the CPU either way, and the returned ``model`` is on the CPU (:mod:`nssm.accel`).
     Raises:
         DistillNaNError: a loss term became NaN/inf (names the iteration and the term).
     """
@@ -511,9 +515,14 @@ def distill(
     if params.neural_smoothness == "surface_map" and surfaces is not None and surf_a is None:
         raise DistillError("neural_smoothness surface_map needs the neural surface f_A")
     surface_kind = "pl" if surfaces is None else "neural"
+    device = torch.device("cpu" if device is None else device)
     p2d_np, q3d_np = match_points(cut_a, cut_b, matches)
-    p2d, q3d = torch.as_tensor(p2d_np, dtype=dtype), torch.as_tensor(q3d_np, dtype=dtype)
-    corners = torch.tensor(CORNERS, dtype=dtype)
+    p2d = torch.as_tensor(p2d_np, dtype=dtype, device=device)
+    q3d = torch.as_tensor(q3d_np, dtype=dtype, device=device)
+    corners = torch.tensor(CORNERS, dtype=dtype, device=device)
+    for surf in (surf_a, surf_b):
+        if hasattr(surf, "to"):  # a neural surface's weights go where h trains
+            surf.to(device)
 
     # what a checkpoint must agree on besides the settings: the start (identity or which warm-start
     # weights) and the matches themselves, so a resumed run never continues another run's optimisation
@@ -530,6 +539,7 @@ def distill(
         if flat.numel() != n_expected:
             raise DistillError(f"initial weights have {flat.numel()} values, the map network {n_expected}")
         torch.nn.utils.vector_to_parameters(flat, model.parameters())
+    model.to(device)
     opt = torch.optim.Adam(model.parameters(), lr=params.lr)
     gen = torch.Generator().manual_seed(seed + 1)
     rng = np.random.default_rng(seed)
@@ -564,11 +574,11 @@ def distill(
         curves = {k: v.tolist() for k, v in ck["losses"].items()}
         log.info("resuming %s at iteration %d", checkpoint_path, start)
 
-    def state(it):  # tensors and plain values only (read with weights_only)
+    def state(it):  # tensors (on the CPU, so it resumes on either device) and plain values only (read with weights_only)
         return {
-            "model": model.state_dict(),
+            "model": to_cpu(model.state_dict()),
             "model_config": dataclasses.asdict(model_config),
-            "optimizer": opt.state_dict(),
+            "optimizer": to_cpu(opt.state_dict()),
             "torch_rng": gen.get_state(),
             "numpy_rng": rng.bit_generator.state,
             "remaining": torch.from_numpy(remaining.copy()),
@@ -609,7 +619,9 @@ def distill(
         x = torch.rand(params.n_domain, 2, generator=gen, dtype=dtype) * 2 - 1
         x_nb = x.repeat(params.n_neighbours, 1)
         x_nb = (x_nb + params.neighbour_sigma * torch.randn(x_nb.shape, generator=gen, dtype=dtype)).clamp(-1, 1)
-        bp, bq, bpiv, bang = sample_boundary_twins(params.n_boundary, gen, dtype)
+        # drawn on the CPU's generator (the same batches on any device), then moved (a no-op on the CPU)
+        x, x_nb, bp, bq, bpiv, bang = (t.to(device) for t in (x, x_nb, *sample_boundary_twins(params.n_boundary, gen, dtype)))
+        batch = torch.as_tensor(batch, device=device)
         terms = loss_terms(model, surf_b, p2d[batch], q3d[batch], x, x_nb, bp, bq, bpiv, bang, corners, params.jacobian,
                             surf_a=surf_a if params.neural_smoothness == "surface_map" else None)
         for name, value in terms.items():
@@ -630,6 +642,10 @@ def distill(
     done = max(it + 1, start) if end > start else start
     if checkpoint_path is not None:
         _save_checkpoint(checkpoint_path, state(done))
+    model.cpu()  # maps are read off on the CPU, whatever the loop ran on
+    for surf in (surf_a, surf_b):
+        if hasattr(surf, "to"):
+            surf.to("cpu")
     return DistillResult(
         model=model,
         model_config=model_config,

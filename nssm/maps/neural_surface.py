@@ -33,6 +33,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from nssm.accel import to_cpu
 from nssm.progress import tick as progress_tick
 from nssm.checkpoint import load_checkpoint
 from nssm.errors import NssmError
@@ -118,6 +119,11 @@ class FrozenSurface:
         for p in self.model.parameters():
             p.requires_grad_(False)
         self.fd_step = fd_step
+
+    def to(self, device) -> "FrozenSurface":
+        """Moves the weights (distill-map trains h beside them, on its device)."""
+        self.model.to(device)
+        return self
 
     def __call__(self, q: torch.Tensor) -> torch.Tensor:
         return self.model(q.clamp(-1.0, 1.0).to(torch.float32))
@@ -222,17 +228,22 @@ def overfit(
     checkpoint_path=None,
     progress: bool = True,
     stop_at: int | None = None,
+    device=None,
 ) -> OverfitResult:
     """Fit a :class:`NeuralSurface` to ``samples``; resumable from ``checkpoint_path`` (same result
-    as an uninterrupted run with the same seed). ``stop_at`` returns early, as if killed there."""
+    as an uninterrupted run with the same seed). ``stop_at`` returns early, as if killed there.
+    ``device``: where the loop runs (None: the CPU); batches are drawn on the CPU, the returned model is
+    on the CPU (:mod:`nssm.accel`)."""
     t0 = time.perf_counter()
+    device = torch.device("cpu" if device is None else device)
     torch.manual_seed(seed)
-    model = NeuralSurface(config)
+    model = NeuralSurface(config).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=params.lr)
     rng = np.random.default_rng(seed)
     gen = torch.Generator().manual_seed(seed + 1)
     v_uv, v_xyz, _ = samples.draw(8192, np.random.default_rng(seed + 2))
-    v_uv, v_xyz = torch.as_tensor(v_uv, dtype=torch.float32), torch.as_tensor(v_xyz, dtype=torch.float32)
+    v_uv = torch.as_tensor(v_uv, dtype=torch.float32, device=device)
+    v_xyz = torch.as_tensor(v_xyz, dtype=torch.float32, device=device)
     curves = {k: [] for k in ("position", "normal", "seam", "total")}
     checks, check_its = [], []
     start, stopped = 0, False
@@ -250,8 +261,8 @@ def overfit(
         checks, check_its, start, stopped = list(ck["checks"]), list(ck["check_its"]), ck["iteration"], ck["stopped"]
         log.info("resuming %s at iteration %d", checkpoint_path, start)
 
-    def state(it):  # tensors and plain values only (read with weights_only)
-        return {"stage": "overfit", "model": model.state_dict(), "optimizer": opt.state_dict(),
+    def state(it):  # tensors (on the CPU: it resumes on either device) and plain values only (read with weights_only)
+        return {"stage": "overfit", "model": to_cpu(model.state_dict()), "optimizer": to_cpu(opt.state_dict()),
                 "numpy_rng": rng.bit_generator.state, "torch_rng": gen.get_state(),
                 "losses": {k: torch.tensor(v, dtype=torch.float64) for k, v in curves.items()},
                 "checks": [float(c) for c in checks], "check_its": [int(i) for i in check_its], "iteration": int(it),
@@ -268,12 +279,12 @@ def overfit(
     for it in bar:
         for g in opt.param_groups:
             g["lr"] = params.lr * 0.5 * (1 + math.cos(math.pi * it / params.iterations))
-        uv, xyz, nrm = (torch.as_tensor(a, dtype=torch.float32) for a in samples.draw(params.batch, rng))
+        uv, xyz, nrm = (torch.as_tensor(a, dtype=torch.float32, device=device) for a in samples.draw(params.batch, rng))
         pos = ((model(uv) - xyz) ** 2).sum(1).mean()
         k = params.batch // 4  # normals on a quarter of the batch: 4 extra forwards per point
         normal = ((_normals_from_jacobian(model.jacobian(uv[:k], params.fd_step)) - nrm[:k]) ** 2).sum(1).mean()
         sp, sq = seam_pairs(params.n_seam, gen)
-        fs = model(torch.cat([sp, sq]))
+        fs = model(torch.cat([sp, sq]).to(device))
         seam = ((fs[: len(sp)] - fs[len(sp):]) ** 2).sum(1).mean()
         total = pos + params.normal_weight * normal + params.seam_weight * seam
         if not torch.isfinite(total):
@@ -299,6 +310,7 @@ def overfit(
     done = len(curves["total"])
     if checkpoint_path is not None:
         _save(checkpoint_path, state(done))
+    model.cpu()
     return OverfitResult(model=model, config=config, params=params, seed=seed, iterations=done, stopped_early=stopped,
                          losses={**{k: np.asarray(v, np.float64) for k, v in curves.items()},
                                  "check_error": np.asarray(checks, np.float64)},

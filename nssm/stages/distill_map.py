@@ -44,6 +44,7 @@ LAYOUTS = (
             ("surface", "what h was distilled against: pl or neural"),
             ("iterations", "iterations run"),
             ("train_seconds", "seconds of the training loop"),
+            ("device", "where the loop ran: cpu or cuda:N (the config key device)"),
             ("h_config_json", "MapNet configuration, to rebuild h from h_weights"),
         ),
     ),
@@ -53,6 +54,7 @@ LAYOUTS = (
 def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     import torch
 
+    from nssm.accel import device_name, torch_device
     from nssm.artifact import read_artifact, write_artifact
     from nssm.maps.distill import distill, read_cut_side, result_arrays
 
@@ -66,8 +68,9 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     # Snakemake does not own the checkpoint, so it survives a killed job and the rerun resumes from it
     # (same result as an uninterrupted run with the same seed).
     checkpoint = ctx.checkpoint_path(out)
+    device = torch_device(ctx.device)
     result = distill(cut_a, cut_b, matches, distill_params(params), seed=params["seed"], checkpoint_path=checkpoint,
-                     surfaces=surfaces)
+                     surfaces=surfaces, device=device)
     arrays, stats = result_arrays(result, cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
                                   int(art_b["vertex_origin"].max()) + 1)
     arrays["remaining_matches"] = np.asarray(result.remaining, dtype=bool)
@@ -79,7 +82,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     write_artifact(
         out, "distill-map", arrays, params=params, seed=params["seed"], inputs=recorded,
         attrs={**stats, "surface": params["surface"], "iterations": int(result.iterations),
-               "train_seconds": float(result.seconds), "h_config_json": json.dumps(result.model_config.__dict__)},
+               "train_seconds": float(result.seconds), "device": device_name(device),
+               "h_config_json": json.dumps(result.model_config.__dict__)},
         code_fingerprint=ctx.fingerprint, clock=ctx.clock,
     )
     checkpoint.unlink(missing_ok=True)

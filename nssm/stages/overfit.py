@@ -49,6 +49,7 @@ LAYOUTS = tuple(
             ("iterations", "iterations run"),
             ("stopped_early", "the validation error reached early_stop_error"),
             ("train_seconds", "seconds of the training loop"),
+            ("device", "where the loop ran: cpu or cuda:N (the config key device)"),
         ),
     )
     for side in ("A", "B")
@@ -61,6 +62,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     threads = ctx.threads
     import torch
 
+    from nssm.accel import device_name, torch_device
     from nssm.artifact import read_artifact, write_artifact
     from nssm.maps.neural_surface import NeuralSurfaceError, SurfaceSamples, fidelity_report, overfit
 
@@ -71,8 +73,9 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     samples = SurfaceSamples(cut["uv"], cut["faces"], cut["xyz"])
     # Beside the artifact and not owned by Snakemake: a killed job resumes from it.
     checkpoint = ctx.checkpoint_path(out)
+    device = torch_device(ctx.device)
     result = overfit(samples, surface_config(params), overfit_params(params), seed=params["seed"],
-                     checkpoint_path=checkpoint)
+                     checkpoint_path=checkpoint, device=device)
     fidelity = fidelity_report(result.model, samples, seed=params["seed"])
     weights = torch.nn.utils.parameters_to_vector(result.model.parameters()).detach().numpy().astype(np.float32)
     arrays = {f"loss_{k}": result.losses[k] for k in ("position", "normal", "seam", "total")}
@@ -81,7 +84,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         out, f"overfit-f{side}", arrays, params=params, seed=params["seed"], inputs={"cut": cut_path},
         attrs={"side": side, "config_json": json.dumps(dataclasses.asdict(result.config)),
                "fidelity_json": json.dumps(fidelity), "iterations": int(result.iterations),
-               "stopped_early": bool(result.stopped_early), "train_seconds": float(result.seconds)},
+               "stopped_early": bool(result.stopped_early), "train_seconds": float(result.seconds),
+               "device": device_name(device)},
         code_fingerprint=ctx.fingerprint, clock=ctx.clock,
     )
     checkpoint.unlink(missing_ok=True)

@@ -69,6 +69,8 @@ LAYOUTS = (
             ("iterations", "iterations of the second distillation (0 when nothing was distilled; kept where the final "
                            "check undid it, as the time was spent)"),
             ("train_seconds", "seconds of its training loop (0 when nothing was distilled; kept likewise)"),
+            ("device", "where its training loop ran: cpu or cuda:N (the config key device); none when nothing "
+                       "was distilled"),
             ("n_refined_matches", "matches it was distilled from"),
             ("zoomout_seconds", "seconds of the spectral part"),
             ("landmark_columns_json", "the body landmarks shared by A and B whose proximity fields guided ZoomOut "
@@ -101,6 +103,7 @@ def refine_distill_params(params: dict, distill_params: dict, warm_start: bool):
 def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     import torch
 
+    from nssm.accel import device_name, torch_device
     from nssm.artifact import read_artifact, write_artifact
     from nssm.maps.distill import (
         MapNetConfig,
@@ -169,17 +172,19 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
             config, start = map_net_config(d), d["h_weights"]
         dp = refine_distill_params(params, dparams, warm_start=start is not None)
         checkpoint = ctx.checkpoint_path(out)
+        device = torch_device(ctx.device)
         result = distill(cut_a, cut_b, matches, dp, seed=params["seed"], checkpoint_path=checkpoint,
-                         model_config=config, surfaces=surfaces, initial_weights=start)
+                         model_config=config, surfaces=surfaces, initial_weights=start, device=device)
         refined_arrays, stats = result_arrays(result, cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
                                               int(art_b["vertex_origin"].max()) + 1, untangle_folds=params["untangle"])
         arrays.update(refined_arrays)
         attrs.update(stats, iterations=int(result.iterations), train_seconds=float(result.seconds),
+                     device=device_name(device),
                      n_refined_matches=int(len(matches["src_face"])))
     else:
         kept, stats, cones_b = distill_maps(d, cut_a_path, cut_b_path, params["untangle"])
         arrays.update(kept)
-        attrs.update(stats, iterations=0, train_seconds=0.0, n_refined_matches=0)
+        attrs.update(stats, iterations=0, train_seconds=0.0, device="none", n_refined_matches=0)
         checkpoint = None
     attrs["final_check"] = "off" if not params["final_check"] else "nothing refined"
     if refined and params["final_check"]:

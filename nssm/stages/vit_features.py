@@ -106,7 +106,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         onnx = Path(params["onnx_path"])
         if root is not None and not onnx.is_absolute():
             onnx = Path(root) / onnx
-        feats = dinov2_features(views, params, onnx, threads)
+        feats = dinov2_features(views, params, onnx, threads, device=ctx.device)
         align = feats["align_all"][a_views]
         rule = "pca"
         # the surface alignment method compares per-vertex WKS whatever the view backend

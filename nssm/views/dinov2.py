@@ -44,7 +44,8 @@ class ModelOutputsError(ModelError):
 
 
 class Dinov2Onnx:
-    """An exported DINOv2 feature model opened with onnxruntime (CPU, ``threads`` intra-op threads).
+    """An exported DINOv2 feature model opened with onnxruntime (``threads`` intra-op threads; on the GPU where
+    ``device`` allows it and onnxruntime has CUDA, :func:`nssm.accel.onnx_providers`).
 
     Attributes: ``path``, ``threads``, ``blocks`` (tuple of int, sorted), ``patch_size``, ``dim``,
     ``mean``/``std`` (3-tuples), ``dim`` (int, or None without metadata), ``random_weights`` (bool),
@@ -52,7 +53,7 @@ class Dinov2Onnx:
     use patch 14 and ImageNet mean/std.
     """
 
-    def __init__(self, path, threads: int = 1):
+    def __init__(self, path, threads: int = 1, device: str = "auto"):
         self.path = Path(path)
         self.threads = int(threads)
         if not self.path.is_file():
@@ -63,6 +64,9 @@ class Dinov2Onnx:
             )
         import onnxruntime as ort
 
+        from nssm.accel import onnx_providers
+
+        providers = onnx_providers(device)
         options = ort.SessionOptions()
         options.intra_op_num_threads = max(1, self.threads)
         options.inter_op_num_threads = 1
@@ -71,12 +75,14 @@ class Dinov2Onnx:
         # No busy-waiting between ops: stages share few cores (measured: less CPU, same or better wall time).
         options.add_session_config_entry("session.intra_op.allow_spinning", "0")
         try:
-            self._session = ort.InferenceSession(str(self.path), options, providers=["CPUExecutionProvider"])
+            self._session = ort.InferenceSession(str(self.path), options, providers=providers)
         except Exception as exc:  # onnxruntime raises its own exception types for corrupt/foreign files
             raise ModelError(
                 f"{self.path}: onnxruntime cannot load this file ({exc}) -- re-export it with "
                 + EXPORT_COMMAND.format(path=self.path)
             ) from exc
+        if providers[0] != "CPUExecutionProvider":
+            log.info("%s: onnxruntime providers %s", self.path, self._session.get_providers())
         self._input, self.blocks = self._check_io()
         self.metadata = dict(self._session.get_modelmeta().custom_metadata_map)
         self.patch_size = int(self.metadata.get("patch_size", 14))

@@ -194,13 +194,14 @@ def patch_vertex_field(V, F, views: dict, field: np.ndarray, patch_size: int) ->
 # ------------------------------------------------------------------------------------ dinov2
 
 
-def dinov2_features(views: dict, params: dict, onnx_path: Path, threads: int, progress: bool = True) -> dict:
+def dinov2_features(views: dict, params: dict, onnx_path: Path, threads: int, progress: bool = True,
+                    device: str = "auto") -> dict:
     """DINOv2 backend: keys of the match and align blocks and the CLS saliency of every view."""
     from tqdm import tqdm
 
     from nssm.views.dinov2 import Dinov2Onnx
 
-    model = Dinov2Onnx(onnx_path, threads=threads)
+    model = Dinov2Onnx(onnx_path, threads=threads, device=device)
     rgb = views["rgb"]
     match, align_keys, saliency = [], [], []
     for v in tqdm(range(len(rgb)), desc="dinov2 features", unit="view", disable=not progress):

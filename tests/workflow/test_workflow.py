@@ -217,6 +217,12 @@ def test_nothing_reruns_without_a_change(fake_workflow):
     assert len(art["faces"]) == 80
 
 
+def test_switching_the_device_reruns_nothing(fake_workflow):
+    """The device changes results only in the last bits (nssm.accel): it reaches the stages through the
+    environment, so it is neither a param nor part of a job's command."""
+    assert planned_jobs("demo", "--config", "device=cpu", cwd=fake_workflow) == NOTHING
+
+
 def test_cut_slim_parameter_reruns_only_cut_slim_and_downstream(fake_workflow):
     jobs = planned_jobs("demo", "--config", "cut_slim={slim_max_iterations: 7}", cwd=fake_workflow)
     assert set(jobs) == DOWNSTREAM_OF_CUT

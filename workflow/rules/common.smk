@@ -1,6 +1,7 @@
 # The only place with Python helpers: config validation, the pair/shape manifest, wildcard
 # constraints, input functions and target lists. The rules themselves stay declarative.
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -28,6 +29,9 @@ except NssmError as _exc:
     raise WorkflowError(str(_exc))
 config.clear()
 config.update(_resolved)
+# The device reaches the stages through the environment, not their command line: Snakemake reruns a job whose
+# shell command changed (the code trigger), and the device changes results only in the last bits (nssm.accel).
+os.environ.update(NSSM_DEVICE=config["device"])
 
 PYTHON = sys.executable
 STAGES = REPO / "stages"

@@ -46,6 +46,16 @@ properties:
     type: string
     default: results
     description: Folder for all outputs; results/<dataset>/shapes/<shape>/ and results/<dataset>/pairs/<src>/<tgt>/.
+  device:
+    type: string
+    pattern: "^(auto|cpu|cuda(:[0-9]+)?)$"
+    default: auto
+    description: >
+      Where the training loops (overfit, distill-map, refine-map's second distillation) and the dinov2
+      backend compute: auto (a CUDA GPU where torch, or for dinov2 onnxruntime, sees one; else the CPU), cpu,
+      cuda or cuda:N. Not a stage parameter: like the thread count it changes results only in the last bits,
+      so switching it reruns nothing; the artifacts of the trained networks record where they ran (attr
+      `device`). `cuda` without a GPU is an error that says so.
   baselines:
     type: array
     items: {type: string, enum: [zoomout, zoomout_paper, icp, bim]}

@@ -54,7 +54,7 @@ def main() -> None:
 
     from nssm.artifact import read_artifact
     from nssm.config import stage_params
-    from nssm.maps.refine import final_check, match_disagreement
+    from nssm.maps.refine import directions_pass, final_check, match_disagreement
     from nssm.param.cones import select_cones
     from nssm.param.square import layout_check
 
@@ -110,7 +110,7 @@ def main() -> None:
             before, after = float(r.attrs["match_disagreement_distill"]), float(r.attrs["match_disagreement_refined"])
         else:
             before, after = (match_disagreement(VA, FA, VB, FB, maps, m) for maps in (d, r))
-        if not any(passed) or (refine_params["require_both_directions"] and not all(passed)):
+        if not directions_pass(*passed, refine_params["require_both_directions"]):
             verdict = "distill-map's (directions)"
         else:
             verdict = ("distill-map's (final check)" if final_check(before, after, refine_params["final_check_max_ratio"],

@@ -266,6 +266,12 @@ def match_disagreement(VA, FA, VB, FB, maps: dict, matches: dict) -> float:
                                  np.linalg.norm(image_ba - src, axis=1) / np.sqrt(face_areas(VA, FA).sum())]))
 
 
+def directions_pass(accepted_ab: bool, accepted_ba: bool, require_both: bool) -> bool:
+    """Whether refine-map distils again: both directions passed their checks, or one where
+    ``refine_map.require_both_directions`` is off."""
+    return (accepted_ab and accepted_ba) if require_both else (accepted_ab or accepted_ba)
+
+
 def final_check(before: float, after: float, max_ratio: float, max_increase: float) -> str | None:
     """Why the refined maps lose to distill-map's (:func:`match_disagreement` ``before`` and ``after``), or
     None: they lose where they lie more than ``max_ratio`` times as far from the matches *and* more than

@@ -113,7 +113,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         read_cut_side,
         result_arrays,
     )
-    from nssm.maps.refine import final_check, match_disagreement, refine_dense_maps, vertex_matches
+    from nssm.maps.refine import directions_pass, final_check, match_disagreement, refine_dense_maps, vertex_matches
     from nssm.views.pose import landmark_names_json
 
     intake_a_path, intake_b_path, cut_a_path, cut_b_path = (inputs[k] for k in ("intake_a", "intake_b", "cut_a", "cut_b"))
@@ -129,7 +129,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     landmarks, columns = shared_landmark_fields(inputs.get("features_a"), inputs.get("features_b"), len(VA), len(VB))
     ref = refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, refine_params(params), landmarks)
     accepted = (bool(ref["accepted_ab"]), bool(ref["accepted_ba"]))
-    refined = all(accepted) if params["require_both_directions"] else any(accepted)
+    refined = directions_pass(*accepted, params["require_both_directions"])
     if any(accepted) and not refined:
         log.warning("refine-map: only one direction passed the check (A->B %s; B->A %s): keeping distill-map's maps "
                     "(refine_map.require_both_directions)", ref["reason_ab"], ref["reason_ba"])

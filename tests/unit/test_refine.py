@@ -170,3 +170,13 @@ def test_final_check_needs_both_the_ratio_and_the_increase(before, after, reject
     assert (why is not None) == rejected
     if rejected:
         assert f"{after:.3f}" in why and f"{before:.3f}" in why
+
+
+@pytest.mark.parametrize("ab, ba, require_both, refined", [
+    (True, True, True, True), (True, False, True, False), (False, True, True, False),
+    (True, False, False, True), (False, True, False, True), (False, False, False, False),
+])
+def test_refine_map_distils_again_only_where_the_directions_it_needs_passed(ab, ba, require_both, refined):
+    from nssm.maps.refine import directions_pass
+
+    assert directions_pass(ab, ba, require_both) is refined

@@ -11,8 +11,8 @@ wildcard_constraints:
 
 
 # zoomout: pyFM's README quick start (the strongest setting); zoomout_paper: as the NSSM paper ran it.
-# The method name is the file suffix: baseline-zoomout.h5, baseline-zoomout_paper.h5.
-ZOOMOUT_PRESET = {"": "readme", "_paper": "paper"}
+# The method name is the file name: baseline-zoomout.h5, baseline-zoomout_paper.h5.
+from nssm.baselines.zoomout import ZOOMOUT_METHODS
 
 
 rule baseline_zoomout:
@@ -25,7 +25,7 @@ rule baseline_zoomout:
         variant="|_paper",
     params:
         **stage("baseline-zoomout"),
-        preset=lambda wildcards: ZOOMOUT_PRESET[wildcards.variant],
+        preset=lambda wildcards: ZOOMOUT_METHODS[f"zoomout{wildcards.variant}"],
     log:
         f"{LOGS}/pairs/{{src}}/{{tgt}}/baseline-zoomout{{variant}}.log",
     benchmark:

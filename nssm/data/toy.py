@@ -29,6 +29,7 @@ Frames: +Y is up, legs point to -Y, the head to +X, so the creature's right side
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -163,11 +164,32 @@ def _isotropic_remesh(V, F, edge_length: float, iterations: int) -> tuple[np.nda
     ms = pymeshlab.MeshSet()
     ms.add_mesh(pymeshlab.Mesh(np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int32)))
     # featuredeg=180: the surface is smooth, so no edge may be treated as a crease to keep
-    ms.meshing_isotropic_explicit_remeshing(
-        iterations=iterations, targetlen=pymeshlab.PureValue(edge_length), featuredeg=180.0
-    )
+    with _one_meshlab_thread(pymeshlab):
+        ms.meshing_isotropic_explicit_remeshing(
+            iterations=iterations, targetlen=pymeshlab.PureValue(edge_length), featuredeg=180.0
+        )
     m = ms.current_mesh()
     return m.vertex_matrix().astype(np.float64), m.face_matrix().astype(np.int64)
+
+
+@contextmanager
+def _one_meshlab_thread(pymeshlab):
+    """MeshLab's meshing filters run OpenMP loops (pymeshlab's own libgomp): one thread, so the shipped pair is
+    made again exactly (a full test run under load once made 2484 vertices for A instead of 2506, not
+    reproduced in 17 reruns; one thread reproduces the shipped files)."""
+    import ctypes
+
+    try:
+        gomp = ctypes.CDLL(str(Path(pymeshlab.__file__).parent / "lib" / "libgomp.so.1"))
+    except OSError:  # a build without its own OpenMP runtime: nothing to pin
+        yield
+        return
+    before = gomp.omp_get_max_threads()
+    gomp.omp_set_num_threads(1)
+    try:
+        yield
+    finally:
+        gomp.omp_set_num_threads(before)
 
 
 def remesh_to_vertex_count(V: np.ndarray, F: np.ndarray, n_vertices: int,

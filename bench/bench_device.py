@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchlib import command_line, commit, publish
+from benchlib import command_line, commit, pair_layouts_and_matches, publish
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -39,21 +39,16 @@ def main(argv=None) -> None:
     import torch
 
     from nssm.accel import device_name
-    from nssm.artifact import read_artifact
     from nssm.config import section_defaults
-    from nssm.maps.distill import distill, read_cut_side
+    from nssm.maps.distill import distill
     from nssm.maps.neural_surface import FrozenSurface, SurfaceSamples, overfit, read_surface
     from nssm.stages.distill_map import distill_params
     from nssm.stages.overfit import overfit_params, surface_config
     from nssm.stages.refine_map import refine_distill_params
 
     torch.set_num_threads(1)
-    cut_a, _ = read_cut_side(args.pair / "cut-slim-A.h5")
-    cut_b, _ = read_cut_side(args.pair / "cut-slim-B.h5")
-    m = read_artifact(args.pair / "lift-matches.h5", "lift-matches", fields=["src_face", "src_bary", "tgt_face", "tgt_bary"])
-    matches = {k: m[k] for k in ("src_face", "src_bary", "tgt_face", "tgt_bary")}
-    cut = read_artifact(args.pair / "cut-slim-B.h5", "cut-slim")
-    samples = SurfaceSamples(cut["uv"], cut["faces"], cut["xyz"])
+    cut_a, cut_b, matches = pair_layouts_and_matches(args.pair)
+    samples = SurfaceSamples(cut_b.uv, cut_b.faces, cut_b.xyz)  # what overfit-fB fits
     o, d, r = section_defaults("overfit"), section_defaults("distill_map"), section_defaults("refine_map")
     n = args.iterations
     fit = dataclasses.replace(overfit_params(o), iterations=n, check_every=0, checkpoint_every=0)
@@ -91,7 +86,7 @@ def main(argv=None) -> None:
         "| loop | CPU it/s |" + (" GPU it/s | GPU / CPU | loss curves, largest relative difference |" if gpu else ""),
         "|---|---|" + ("---|---|---|" if gpu else ""),
     ]
-    for name in loops(devices[0]):
+    for name in dict.fromkeys(n for n, _ in rates):
         row = f"| {name} | {rates[name, 'cpu']:.1f} |"
         if gpu:
             a, b = curves[name, "cpu"], curves[name, gpu]

@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from benchlib import command_line, commit, publish
+from benchlib import command_line, commit, pair_layouts_and_matches, publish
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -37,16 +37,12 @@ def main(argv=None) -> None:
     sys.path.insert(0, str(REPO))
     import torch
 
-    from nssm.artifact import read_artifact
     from nssm.config import section_defaults
-    from nssm.maps.distill import MapNetConfig, distill, read_cut_side
+    from nssm.maps.distill import MapNetConfig, distill
     from nssm.stages.refine_map import refine_distill_params
 
     torch.set_num_threads(1)
-    cut_a, _ = read_cut_side(args.pair / "cut-slim-A.h5")
-    cut_b, _ = read_cut_side(args.pair / "cut-slim-B.h5")
-    m = read_artifact(args.pair / "lift-matches.h5", "lift-matches", fields=["src_face", "src_bary", "tgt_face", "tgt_bary"])
-    matches = {k: m[k] for k in ("src_face", "src_bary", "tgt_face", "tgt_bary")}
+    cut_a, cut_b, matches = pair_layouts_and_matches(args.pair)
     r, d = section_defaults("refine_map"), section_defaults("distill_map")
     # B laid out again (refine-map's default path): a fresh h, so distill-map's warm-up; no outlier drops or
     # checkpoints inside the timed loops

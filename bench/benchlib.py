@@ -68,6 +68,19 @@ def dev_rows(dataset: str, rows: str):
     return cfg, entry, chosen
 
 
+def pair_layouts_and_matches(pair: Path):
+    """A finished pair folder's cut-slim layouts (:class:`nssm.maps.distill.CutSide` of A and B) and its fuzzy
+    matches (the dict distill takes), for the benchmarks that time the training loops on a real pair."""
+    from nssm.artifact import read_artifact
+    from nssm.maps.distill import read_cut_side
+
+    cut_a, _ = read_cut_side(pair / "cut-slim-A.h5")
+    cut_b, _ = read_cut_side(pair / "cut-slim-B.h5")
+    keys = ("src_face", "src_bary", "tgt_face", "tgt_bary")
+    m = read_artifact(pair / "lift-matches.h5", "lift-matches", fields=list(keys))
+    return cut_a, cut_b, {k: m[k] for k in keys}
+
+
 def commit() -> str:
     """The short commit the table is made at."""
     import subprocess

@@ -1,5 +1,5 @@
 """Where the torch and onnxruntime stages compute: the config key ``device`` (``auto``, ``cpu``, ``cuda``,
-``cuda:N``), handed to every stage as ``--device``.
+``cuda:N``), which the workflow hands every stage as ``$NSSM_DEVICE`` (the default of its ``--device``).
 
 ``auto`` takes the GPU where torch (or onnxruntime, for the DINOv2 backend) sees one and the CPU otherwise.
 The device is not a stage parameter: like the thread count it changes results only in the last bits
@@ -31,6 +31,10 @@ def check_device_name(requested: str) -> str:
     return str(requested)
 
 
+def _cuda_index(requested: str) -> int:
+    return int(requested.split(":")[1]) if ":" in requested else 0
+
+
 def torch_device(requested: str = "auto"):
     """The :class:`torch.device` a training loop runs on; a clear error where CUDA is asked for and absent."""
     import torch
@@ -44,8 +48,7 @@ def torch_device(requested: str = "auto"):
             raise DeviceError(
                 f"device {requested!r} asked for, but torch {torch.__version__} ({build}) sees no CUDA device -- "
                 "set the config key `device` to auto or cpu, or install a CUDA build of torch")
-        index = int(requested.split(":")[1]) if ":" in requested else 0
-        if index >= torch.cuda.device_count():
+        if _cuda_index(requested) >= torch.cuda.device_count():
             raise DeviceError(f"device {requested!r} asked for, but torch sees {torch.cuda.device_count()} CUDA "
                               "device(s) -- set the config key `device` to cuda:0 or auto")
     return torch.device(requested)
@@ -74,8 +77,7 @@ def onnx_providers(requested: str = "auto") -> list:
             "(install onnxruntime-gpu) -- or set the config key `device` to auto or cpu")
     if requested == "cpu" or not has_cuda:
         return ["CPUExecutionProvider"]
-    index = int(requested.split(":")[1]) if ":" in requested else 0
-    return [("CUDAExecutionProvider", {"device_id": index}), "CPUExecutionProvider"]
+    return [("CUDAExecutionProvider", {"device_id": _cuda_index(requested)}), "CPUExecutionProvider"]
 
 
 def to_cpu(state):

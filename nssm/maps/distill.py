@@ -520,9 +520,13 @@ def distill(
     p2d = torch.as_tensor(p2d_np, dtype=dtype, device=device)
     q3d = torch.as_tensor(q3d_np, dtype=dtype, device=device)
     corners = torch.tensor(CORNERS, dtype=dtype, device=device)
-    for surf in (surf_a, surf_b):
-        if hasattr(surf, "to"):  # a neural surface's weights go where h trains
-            surf.to(device)
+
+    def place_surfaces(where):  # a neural surface's weights go where h trains (PLSurface follows its queries)
+        for surf in (surf_a, surf_b):
+            if hasattr(surf, "to"):
+                surf.to(where)
+
+    place_surfaces(device)
 
     # what a checkpoint must agree on besides the settings: the start (identity or which warm-start
     # weights) and the matches themselves, so a resumed run never continues another run's optimisation
@@ -621,7 +625,6 @@ def distill(
         x_nb = (x_nb + params.neighbour_sigma * torch.randn(x_nb.shape, generator=gen, dtype=dtype)).clamp(-1, 1)
         # drawn on the CPU's generator (the same batches on any device), then moved (a no-op on the CPU)
         x, x_nb, bp, bq, bpiv, bang = (t.to(device) for t in (x, x_nb, *sample_boundary_twins(params.n_boundary, gen, dtype)))
-        batch = torch.as_tensor(batch, device=device)
         terms = loss_terms(model, surf_b, p2d[batch], q3d[batch], x, x_nb, bp, bq, bpiv, bang, corners, params.jacobian,
                             surf_a=surf_a if params.neural_smoothness == "surface_map" else None)
         for name, value in terms.items():
@@ -643,9 +646,7 @@ def distill(
     if checkpoint_path is not None:
         _save_checkpoint(checkpoint_path, state(done))
     model.cpu()  # maps are read off on the CPU, whatever the loop ran on
-    for surf in (surf_a, surf_b):
-        if hasattr(surf, "to"):
-            surf.to("cpu")
+    place_surfaces("cpu")
     return DistillResult(
         model=model,
         model_config=model_config,

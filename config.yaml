@@ -64,6 +64,11 @@ intake:
   fix_orientation: true
   up_axis: "+Y"
   up_match_samples: 1500
+  upright: auto            # stand up a person lying down (the pose model's body axis > upright_min_tilt_deg from up)
+  upright_min_tilt_deg: 45
+  upright_min_landmarks: 10
+  upright_n_yaw: 8
+  upright_model_path: models/pose_landmark_full.tflite
   decimate_to: 0           # N > 0: a mesh with more faces is decimated to N (pymeshlab quadric edge collapse; numbering kept)
 
 render_views:

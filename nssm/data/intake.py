@@ -8,6 +8,7 @@ coordinates through ``transform_inverse``.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 
@@ -55,6 +56,7 @@ class IntakeResult:
     up_axis: str = "+Y"  # the axis rotated onto +Y (auto and match resolved)
     up_axis_rule: str = "configured"  # configured, auto (longest side) or match (best fit to a reference shape)
     up_axis_scores: dict = field(default_factory=dict)  # match only: signed axis -> best-buddy count
+    stood_up: bool = False  # turned by stand_upright (intake.upright) after the up axis was applied
 
     @property
     def C(self) -> float:
@@ -204,6 +206,36 @@ def intake_mesh(V, F, path, params: dict, reference=None) -> IntakeResult:
         up_axis_rule=rule,
         up_axis_scores=up_scores,
     )
+
+
+def rotation_onto_y(axis: np.ndarray) -> np.ndarray:
+    """The least rotation ``(3,3)`` that takes the unit vector ``axis`` onto +Y (a half turn about +X where
+    ``axis`` points down)."""
+    a = np.asarray(axis, np.float64) / np.linalg.norm(axis)
+    y = np.array([0.0, 1.0, 0.0])
+    c = float(a @ y)
+    if c < -1 + 1e-12:
+        return np.diag([1.0, -1.0, -1.0])
+    v = np.cross(a, y)
+    K = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + K + K @ K / (1.0 + c)
+
+
+def stand_upright(result: IntakeResult, axis: np.ndarray) -> IntakeResult:
+    """``result`` turned by the least rotation that takes ``axis`` (in its normalised coordinates: a person's
+    feet-to-head direction, :func:`nssm.views.pose.body_axis`) onto +Y, then normalised again (bounding box
+    centred, longest side 1); ``transform`` composes both steps, vertex and face numbering are kept."""
+    R = rotation_onto_y(axis)
+    rotated = result.vertices @ R.T
+    lo, hi = rotated.min(0), rotated.max(0)
+    centre = 0.5 * (lo + hi)
+    scale = 1.0 / float((hi - lo).max())
+    step = np.eye(4)
+    step[:3, :3] = scale * R
+    step[:3, 3] = -scale * centre
+    V = scale * (rotated - centre)
+    return dataclasses.replace(result, vertices=V, transform=step @ result.transform, scale=result.scale * scale,
+                               area=topology.surface_area(V, result.faces), stood_up=True)
 
 
 def match_up_axis(V, F, reference_V, reference_F, n_samples: int = 1500) -> tuple[str, dict]:

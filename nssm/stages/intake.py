@@ -1,7 +1,7 @@
 """intake (per shape): read a mesh (OFF, OBJ, PLY, STL or SHREC'19 .mat), validate it, apply the safe
 repairs the parameters allow (each recorded), normalise it (longest bounding-box side 1, centred,
-+Y up) and write the intake artifact. A mesh that cannot be used is refused with the file, the
-defect and what to do.
++Y up; a person lying down stood up, ``intake.upright``) and write the intake artifact. A mesh that cannot
+be used is refused with the file, the defect and what to do.
 """
 
 from __future__ import annotations
@@ -60,6 +60,13 @@ LAYOUTS = (
             ("up_axis_rule", "configured, auto (the longest side) or match (the axis that fits the reference best)"),
             ("up_axis_reference", "match only: the reference intake artifact ('' otherwise)"),
             ("up_axis_scores_json", "match only: joint best buddies with the reference for each signed axis"),
+            ("upright_rule", "intake.upright resolved: pose or off"),
+            ("upright_turned", "the shape was turned to stand the person up (intake.upright)"),
+            ("upright_axis_json", "the body's feet-to-head axis the pose model found, in the coordinates after "
+                                  "up_axis (null: no person, or not both ends found, or upright off)"),
+            ("upright_tilt_deg", "that axis' angle from +Y in degrees (NaN without one)"),
+            ("upright_median_score", "the pose model's median score over the views it read (0 when off)"),
+            ("upright_n_usable", "its usable landmarks (0 when off)"),
         ),
     ),
 )
@@ -89,6 +96,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
         ref = read_artifact(reference, "intake", fields=["vertices", "faces"])
         ref_mesh = (ref["vertices"], ref["faces"])
     result = intake_mesh(V, F, mesh_path, params, reference=ref_mesh)
+    result, upright = stand_up_a_person(result, params, ctx)
     write_artifact(
         out,
         "intake",
@@ -116,6 +124,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
             "up_axis_rule": result.up_axis_rule,
             "up_axis_reference": str(reference) if reference is not None and result.up_axis_rule == "match" else "",
             "up_axis_scores_json": json.dumps(result.up_axis_scores),
+            **upright,
         },
         code_fingerprint=ctx.fingerprint,
         clock=ctx.clock,
@@ -125,3 +134,38 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
         mesh_path, len(result.vertices), len(result.faces), len(result.repairs), result.area, out,
     )
     return result
+
+
+def stand_up_a_person(result, params: dict, ctx: Context):
+    """``intake.upright``: ``(result, attrs)``, the result turned by :func:`nssm.data.intake.stand_upright`
+    where the pose model finds a person whose body axis is tilted more than ``upright_min_tilt_deg`` from +Y."""
+    import json
+
+    from nssm.data.intake import stand_upright
+    from nssm.views.pose import PoseLandmarker, body_axis, resolve_upright
+
+    rule, model_path = resolve_upright(params, ctx.repo)
+    attrs = {"upright_rule": rule, "upright_turned": False, "upright_axis_json": "null",
+             "upright_tilt_deg": float("nan"), "upright_median_score": 0.0, "upright_n_usable": 0}
+    if rule == "off":
+        return result, attrs
+    landmarker = PoseLandmarker(model_path, threads=ctx.threads, key="intake.upright")
+    found = body_axis(result.vertices, result.faces, landmarker, params["upright_n_yaw"],
+                      min_usable=params["upright_min_landmarks"])
+    axis = found["axis"]
+    attrs.update(upright_axis_json=json.dumps(None if axis is None else [round(float(x), 6) for x in axis]),
+                 upright_tilt_deg=found["tilt_deg"], upright_median_score=found["median_score"],
+                 upright_n_usable=found["n_usable"])
+    if axis is None:
+        log.info("upright: no person's axis found (median pose score %.2f; %d landmarks usable, %d of the head and "
+                 "shoulders, %d of the legs): left as it is", found["median_score"], found["n_usable"], found["n_top"],
+                 found["n_bottom"])
+        return result, attrs
+    if found["tilt_deg"] <= params["upright_min_tilt_deg"]:
+        log.info("upright: the body's axis is %.0f degrees from up: left as it is", found["tilt_deg"])
+        return result, attrs
+    log.warning("upright: the body's axis %s is %.0f degrees from up (more than intake.upright_min_tilt_deg %g): "
+                "the shape is turned to stand the person up", np.round(axis, 2).tolist(), found["tilt_deg"],
+                params["upright_min_tilt_deg"])
+    attrs["upright_turned"] = True
+    return stand_upright(result, axis), attrs

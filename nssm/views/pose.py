@@ -67,16 +67,16 @@ def file_sha256(path) -> str:
 class PoseLandmarker:
     """The landmark model on one image: :meth:`detect` gives BlazePose's 33 landmarks in pixels."""
 
-    def __init__(self, model_path, threads: int = 1):
+    def __init__(self, model_path, threads: int = 1, key: str = "vit_features.landmarks"):
         path = Path(model_path)
         if not path.is_file():
             raise PoseError(f"{path}: pose landmark model not found; run `python scripts/fetch_pose_model.py` "
-                            "(make setup does), or set vit_features.landmarks: off")
+                            f"(make setup does), or set {key}: off")
         try:
             from ai_edge_litert.interpreter import Interpreter
         except ImportError as exc:
             raise PoseError("the pose landmark model needs ai-edge-litert (envs/requirements.txt; make setup "
-                            "installs it), or set vit_features.landmarks: off") from exc
+                            f"installs it), or set {key}: off") from exc
         self.path, self.sha256 = path, file_sha256(path)
         self.interpreter = Interpreter(model_path=str(path), num_threads=int(threads))
         self.interpreter.allocate_tensors()
@@ -457,9 +457,10 @@ def landmark_block(proximity: np.ndarray, columns: np.ndarray, weight: float) ->
     return (weight * block / np.maximum(norm, 1e-6)).astype(np.float32)
 
 
-def resolve_landmarks(params: dict, root=None) -> tuple[str, Path]:
+def resolve_landmarks(params: dict, root=None, what: str = "landmarks") -> tuple[str, Path]:
     """``(pose | off, model path)`` of ``vit_features.landmarks``: ``auto`` is pose when the model file exists
-    and ai-edge-litert imports, else off (logged: the maps then rest on geometry alone); ``pose`` insists."""
+    and ai-edge-litert imports, else off (logged, naming ``what``: the maps then rest on geometry alone);
+    ``pose`` insists."""
     rule = params["landmarks"]
     path = Path(params["landmark_model_path"])
     if root is not None and not path.is_absolute():
@@ -469,13 +470,60 @@ def resolve_landmarks(params: dict, root=None) -> tuple[str, Path]:
     import importlib.util
 
     if not path.is_file():
-        log.warning("landmarks auto -> off: %s not found (python scripts/fetch_pose_model.py fetches it)", path)
+        log.warning("%s auto -> off: %s not found (python scripts/fetch_pose_model.py fetches it)", what, path)
         return "off", path
     if importlib.util.find_spec("ai_edge_litert") is None:
-        log.warning("landmarks auto -> off: ai-edge-litert is not installed (envs/requirements.txt)")
+        log.warning("%s auto -> off: ai-edge-litert is not installed (envs/requirements.txt)", what)
         return "off", path
-    log.info("landmarks auto -> pose (%s)", path)
+    log.info("%s auto -> pose (%s)", what, path)
     return "pose", path
+
+
+# the body's axis for intake.upright: from the mean of the head and shoulder landmarks found down to the mean of
+# the hip, knee and foot ones (a standing person's, FAUST's or TOSCA's, is within 11 degrees of up)
+AXIS_TOP = ("nose", "left_ear", "right_ear", "left_shoulder", "right_shoulder")
+AXIS_MIN_END = 2
+AXIS_BOTTOM = ("left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle", "left_heel",
+               "right_heel")
+
+
+def body_axis(V, F, landmarker: PoseLandmarker, n_yaw: int, min_usable: int = 10, params: dict | None = None) -> dict:
+    """Which way a person's head points: the pose model on ``n_yaw`` roll-0 views of the normalised mesh
+    (render_views' defaults otherwise), read as :func:`shape_landmarks` reads a shape (crop turns included, so a
+    person lying down is found). ``params``: the landmark thresholds (vit_features' keys; their defaults where
+    None). Returns ``axis (3,)`` (unit, from the bottom landmarks' mean to the top ones'), ``tilt_deg`` (its angle
+    from +Y), ``median_score``, ``n_usable`` and ``n_top`` / ``n_bottom`` (usable landmarks, of each end). The axis
+    is None (tilt NaN) unless the model sees a person with at least ``min_usable`` usable landmarks, and
+    :data:`AXIS_MIN_END` at each end: a toy creature laid on its side passes the person gate with 3 or 4
+    usable (at most 1 at the head), TOSCA's lying women have 12-16, every FAUST, SHREC'19 and TOSCA human and gorilla 8-21."""
+    from nssm.config import section_defaults
+    from nssm.views.render import render_views
+
+    params = {**section_defaults("vit_features"), **(params or {})}
+    render = {**section_defaults("render_views"), "n_yaw": int(n_yaw), "n_roll": 2}  # rolls -90 and 0
+    views = render_views(V, F, render, progress=False)
+    views.update(n_roll=2, resolution=render["resolution"], yfov_deg=render["yfov_deg"],
+                 camera_distance=render["camera_distance"])
+    found = shape_landmarks(V, F, views, landmarker, params, progress=False)
+    usable = usable_landmarks(found, params)
+    names = [LANDMARK_NAMES[k] for k in USED]
+    top = [names.index(n) for n in AXIS_TOP if usable[names.index(n)]]
+    bottom = [names.index(n) for n in AXIS_BOTTOM if usable[names.index(n)]]
+    out = {"axis": None, "tilt_deg": float("nan"), "median_score": float(found["median_score"]),
+           "n_usable": int(usable.sum()), "n_top": len(top), "n_bottom": len(bottom)}
+    if len(top) >= AXIS_MIN_END and len(bottom) >= AXIS_MIN_END and usable.sum() >= min_usable:
+        axis = found["xyz"][top].mean(axis=0) - found["xyz"][bottom].mean(axis=0)
+        if np.linalg.norm(axis) > 0:
+            out["axis"] = axis / np.linalg.norm(axis)
+            out["tilt_deg"] = float(np.degrees(np.arccos(np.clip(out["axis"][1], -1.0, 1.0))))
+    return out
+
+
+def resolve_upright(params: dict, root=None) -> tuple[str, Path]:
+    """``(pose | off, model path)`` of ``intake.upright``, as :func:`resolve_landmarks` resolves
+    ``vit_features.landmarks``."""
+    return resolve_landmarks({"landmarks": params["upright"], "landmark_model_path": params["upright_model_path"]},
+                             root, what="upright")
 
 
 def shared_columns(feats_a: dict, feats_b: dict) -> np.ndarray:

@@ -472,3 +472,44 @@ def test_decimation_keeps_input_vertices_and_the_input_numbering():
     same = r.input_face_index >= 0
     assert np.array_equal(np.sort(kept[r.faces[same]], axis=1), np.sort(F[r.input_face_index[same]], axis=1))
     assert intake(*icosphere(2), decimate_to=2000).repairs == []  # 320 faces
+
+
+@pytest.mark.parametrize("axis", [(-1.0, 0.0, 0.0), (0.3, -0.2, 0.93), (0.0, -1.0, 0.0), (0.0, 1.0, 0.0)])
+def test_the_least_rotation_takes_the_axis_onto_up(axis):
+    from nssm.data.intake import rotation_onto_y
+
+    a = np.asarray(axis) / np.linalg.norm(axis)
+    R = rotation_onto_y(a)
+    assert np.allclose(R @ a, [0, 1, 0]) and np.allclose(R @ R.T, np.eye(3)) and np.linalg.det(R) == pytest.approx(1)
+    perpendicular = np.cross(a, [0, 1, 0])
+    if np.linalg.norm(perpendicular) > 1e-9:  # the least rotation turns about the axis perpendicular to both
+        assert np.allclose(R @ perpendicular, perpendicular)
+
+
+def test_a_shape_stood_up_is_normalised_again_and_its_transform_composed():
+    """A capsule-like ellipsoid lying along x (the body's axis -x: head at -x) stands along +y afterwards, head
+    up, longest side 1 and centred; transform still takes the input onto the result, numbering kept."""
+    from nssm.data.intake import stand_upright
+
+    V, F = icosphere(2)
+    V = V * [3.0, 0.5, 0.8] + [2.0, 1.0, -1.0]
+    head = int(np.argmin(V[:, 0]))
+    r = intake(V, F)
+    s = stand_upright(r, np.array([-1.0, 0.0, 0.0]))
+    extent = np.ptp(s.vertices, axis=0)
+    assert np.argmax(extent) == 1 and extent.max() == pytest.approx(1.0)
+    assert np.allclose(0.5 * (s.vertices.max(0) + s.vertices.min(0)), 0.0)
+    assert s.vertices[head, 1] == pytest.approx(s.vertices[:, 1].max())
+    assert np.allclose((np.c_[V, np.ones(len(V))] @ s.transform.T)[:, :3], s.vertices)
+    assert s.area == pytest.approx(topology.surface_area(s.vertices, s.faces)) and s.stood_up and not r.stood_up
+    assert np.array_equal(s.faces, r.faces) and np.array_equal(s.vertex_from_input, r.vertex_from_input)
+
+
+def test_upright_off_leaves_a_shape_and_records_so(tmp_path):
+    mesh = tmp_path / "lying.off"
+    V, F = icosphere(2)
+    write_off(mesh, V * [3.0, 0.5, 0.8], F)
+    run_intake(mesh, tmp_path / "off.h5", {**PARAMS, "upright": "off"})
+    art = read_artifact(tmp_path / "off.h5", "intake")
+    assert art.attrs["upright_rule"] == "off" and not art.attrs["upright_turned"]
+    assert json.loads(art.attrs["upright_axis_json"]) is None

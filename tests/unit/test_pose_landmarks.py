@@ -1,5 +1,7 @@
 """Body landmarks (nssm.views.pose): the geometry around the pose model, and the model itself on FAUST humans."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -190,6 +192,47 @@ def test_a_person_lying_down_is_found_with_turned_crops(faust_landmarks, shared_
         source = int(np.flatnonzero(standing_mesh.vertex_from_input == corner)[0])
         errors.append(np.linalg.norm(mesh.vertices[mesh.vertex_from_input[source]] - turned["xyz"][slot]) / sqrt_area)
     assert np.median(errors) < 0.06, errors
+
+
+def test_a_person_lying_down_is_stood_up_and_a_standing_one_left(shared_data, tmp_path):
+    """intake.upright on FAUST's tr_reg_000 laid on its side (head along +X): the pose model's body axis points
+    along +X, so the stage turns the scan, and the turned scan's body axis is near +Y (its landmarks are found
+    upright); the standing scan is left as it is, bit for bit, and a toy creature (no person) too."""
+    pytest.importorskip("ai_edge_litert")
+    if not MODEL.is_file():
+        pytest.skip(f"{MODEL} not found (python scripts/fetch_pose_model.py)")
+    from nssm.artifact import read_artifact
+    from nssm.cli import Context
+    from nssm.data.meshio import read_mesh, write_off
+    from nssm.stages import intake as intake_stage
+    from nssm.views.pose import PoseLandmarker, body_axis
+
+    V0, F0 = read_mesh(shared_data / "faust_r" / "vtx_5k" / "tr_reg_000.off")
+    lay = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # +Y (up) -> +X
+    meshes = {"standing": (V0, F0), "lying": (V0 @ lay.T, F0)}
+    params = section_defaults("intake")
+    art = {}
+    for name, (V, F) in meshes.items():
+        write_off(tmp_path / f"{name}.off", V, F)
+        for rule in ("pose", "off"):
+            intake_stage.run({"mesh": tmp_path / f"{name}.off"}, tmp_path / f"{name}-{rule}.h5",
+                             {**params, "upright": rule}, Context())
+            art[name, rule] = read_artifact(tmp_path / f"{name}-{rule}.h5", "intake")
+    lying = art["lying", "pose"].attrs
+    assert lying["upright_turned"] and lying["upright_tilt_deg"] > 75
+    assert np.array(json.loads(lying["upright_axis_json"])) @ [1.0, 0.0, 0.0] > 0.9
+    stood = body_axis(art["lying", "pose"]["vertices"], art["lying", "pose"]["faces"], PoseLandmarker(MODEL), 8)
+    assert stood["tilt_deg"] < 15, stood
+    assert np.allclose(np.c_[V0 @ lay.T, np.ones(len(V0))] @ art["lying", "pose"]["transform"].T,
+                       np.c_[art["lying", "pose"]["vertices"], np.ones(len(V0))])
+    standing = art["standing", "pose"].attrs
+    assert not standing["upright_turned"] and standing["upright_tilt_deg"] < 20
+    assert np.array_equal(art["standing", "pose"]["vertices"], art["standing", "off"]["vertices"])
+    write_off(tmp_path / "creature.off", *read_mesh(REPO / "data" / "toy" / "creature_A.off"))
+    intake_stage.run({"mesh": tmp_path / "creature.off"}, tmp_path / "creature.h5", {**params, "upright": "pose"},
+                     Context())
+    creature = read_artifact(tmp_path / "creature.h5", "intake").attrs
+    assert not creature["upright_turned"] and json.loads(creature["upright_axis_json"]) is None
 
 
 def test_appended_columns_decide_the_matches_where_the_descriptors_cannot():

@@ -162,6 +162,49 @@ properties:
         default: 1500
         description: >
           up_axis match: farthest-point samples of each shape the six axes are scored on (as align.surface_samples).
+      upright:
+        type: string
+        enum: ["auto", "pose", "off"]
+        default: "auto"
+        description: >
+          After up_axis, stand up a person who lies or leans: MediaPipe's pose model (as vit_features.landmarks)
+          runs on upright_n_yaw views of the normalised shape, and where the body's axis (from the mean of its hip,
+          knee and foot landmarks to that of its head and shoulder ones) is tilted more than upright_min_tilt_deg
+          from +Y, the shape is turned by the least rotation that stands it up (recorded: upright_turned,
+          upright_axis_json, upright_tilt_deg). A shape the model does not see as a person (vit_features'
+          person gate) is left as it is. pose: required (a clear error without the model), off: never,
+          auto: pose where the model and ai-edge-litert are installed (make setup), else off with a warning.
+          Why: renders, alignment and matching compare the two shapes view by view about +Y, and no yaw
+          relates a woman lying on the floor to a standing gorilla (TOSCA's woman_06, 09 and 10: body axes
+          64-84 degrees from up under the dataset's +Z, every other TOSCA, FAUST and SHREC'19 shape at most 34;
+          bench/results/upright_tosca_noniso.md). About 1.5 s a shape.
+      upright_min_tilt_deg:
+        type: number
+        minimum: 0
+        maximum: 180
+        default: 45
+        description: >
+          upright: the body's tilt from +Y (degrees) above which the shape is turned; below it nothing changes.
+      upright_min_landmarks:
+        type: integer
+        minimum: 0
+        default: 10
+        description: >
+          upright: the body's axis is read only where the model finds at least this many usable landmarks, two or
+          more of them at each end (head and shoulders; hips, knees and feet). A toy creature laid on its side
+          passes the person gate with 3 or 4 (at most one at the head); TOSCA's lying women have 12-16, FAUST's and SHREC'19's
+          people 18-21. Standing shapes with fewer (TOSCA's gorilla_02: 8) are left as they are.
+      upright_n_yaw:
+        type: integer
+        minimum: 1
+        default: 8
+        description: >
+          upright: views around +Y the pose model reads (roll 0, each crop also turned by quarter turns).
+      upright_model_path:
+        type: string
+        default: "models/pose_landmark_full.tflite"
+        description: >
+          upright: BlazePose's landmark model (as vit_features.landmark_model_path); relative to the workflow folder.
 
   render_views:
     type: object

@@ -7,7 +7,8 @@ ground truth's corresponding points, in the two normalised frames, give the rigi
 shapes (a least-squares fit); its **tilt** is the angle it turns +Y by. Align only searches a yaw about
 +Y, so a tilt near 0 is what the later stages need and 90 or 180 means one shape lies on its side or
 stands on its head relative to the other. "best" is the smallest tilt any of the six signed axes of the
-target could give with the source's frame as it is.
+target could give with the source's frame as it is (where the last rule is match). A rule ``X+upright`` is
+``up_axis: X`` followed by ``intake.upright: pose`` (a person lying down stood up by the pose model).
 
     python bench/bench_up_match.py --dataset shrec07 --rows 0-16 --out bench/results/up_match_shrec07.md
 
@@ -24,6 +25,7 @@ from benchlib import REPO, command_line, commit, dev_rows, publish
 
 sys.path.insert(0, str(REPO))
 
+UPRIGHT = "+upright"  # a rule with this suffix: that up_axis, then intake.upright (pose) as the stage runs it
 TILTED_DEG = 45.0  # a pair beyond this is on its side or upside down: align's yaw cannot fix it
 
 
@@ -56,11 +58,15 @@ def main() -> None:
     ap.add_argument("--dataset", required=True)
     ap.add_argument("--rows", required=True, help="0-based rows of the pair list: 0-16 or 0,3,7")
     ap.add_argument("--rules", nargs="+", default=["auto", "match"],
-                    help="up_axis values to compare (match last: 'best' is measured on its frames)")
+                    help="up_axis values to compare (match last: 'best' is measured on its frames); a value with "
+                         f"the suffix {UPRIGHT} (e.g. +Z{UPRIGHT}) also stands a person lying down up, as "
+                         "intake.upright does")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
 
+    from nssm.cli import Context
     from nssm.config import stage_params
+    from nssm.stages.intake import stand_up_a_person
     from nssm.data.datasets import adapter, orientation_references, read_pairs
     from nssm.data.intake import _UP_AXES, intake_mesh
     from nssm.data.meshio import read_mesh
@@ -77,12 +83,15 @@ def main() -> None:
         if key not in results:
             try:
                 V, F = read_mesh(mesh_of.mesh_path(entry["root"], shape))
-                ref = references.get(shape) if rule == "match" else None
+                base = rule.removesuffix(UPRIGHT)
+                ref = references.get(shape) if base == "match" else None
                 ref_result = intake(ref, rule) if ref is not None else None
                 if ref is not None and ref_result is None:
                     raise NssmError(f"its reference {ref} was refused")
                 reference = (ref_result.vertices, ref_result.faces) if ref_result is not None else None
-                results[key] = intake_mesh(V, F, shape, {**params, "up_axis": rule}, reference=reference)
+                results[key] = intake_mesh(V, F, shape, {**params, "up_axis": base}, reference=reference)
+                if rule.endswith(UPRIGHT):  # as the intake stage does after the up axis
+                    results[key] = stand_up_a_person(results[key], {**params, "upright": "pose"}, Context())[0]
             except NssmError as exc:
                 print(f"{shape} ({rule}): refused: {str(exc).splitlines()[0]}", file=sys.stderr)
                 results[key] = None
@@ -103,15 +112,16 @@ def main() -> None:
             keep = (xa >= 0) & (yb >= 0)
             fit = rigid_fit(a.vertices[xa[keep]], b.vertices[yb[keep]])
             tilts[rule].append(tilt_deg(fit))
-            cells.append(f"{a.up_axis} / {b.up_axis}: {tilts[rule][-1]:.1f}")
-            if rule == "match":
+            cells.append(f"{a.up_axis}{' stood up' * a.stood_up} / {b.up_axis}{' stood up' * b.stood_up}: "
+                         f"{tilts[rule][-1]:.1f}")
+            if rule.removesuffix(UPRIGHT) == "match" and rule == rules[-1]:
                 # the six axes B could take, with A's frame fixed: undo B's own rotation, apply each
                 own = _UP_AXES[b.up_axis]
                 tilts["best"].append(min(tilt_deg(R @ own.T @ fit) for R in _UP_AXES.values()))
                 ref = ", ".join(f"{s} <- {references[s]}" for s in (src, tgt) if s in references) or "-"
                 scores = "; ".join(f"{s}: " + ", ".join(f"{k} {v}" for k, v in r.up_axis_scores.items())
                                    for s, r in ((src, a), (tgt, b)) if r.up_axis_scores) or "-"
-        best = f"{tilts['best'][-1]:.1f}" if "match" in rules else "-"
+        best = f"{tilts['best'][-1]:.1f}" if tilts["best"] else "-"
         rows.append(f"| {row} | {half} | {src} -> {tgt} | {ref} | {' | '.join(cells)} | {best} | {scores} |")
 
     def summary(rule):

@@ -69,6 +69,8 @@ def main():
     parser.add_argument("--base", type=Path, required=True, help="the earlier table (all rows)")
     parser.add_argument("--new", type=Path, required=True, help="the table of the rows rerun after the change")
     parser.add_argument("--why", required=True, help="why the rows taken from --base are unchanged (recorded)")
+    parser.add_argument("--base-rows-only", action="store_true",
+                        help="keep --base's rows only: replace those --new has, add none")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
 
@@ -76,8 +78,8 @@ def main():
     new_methods, new = per_pair(args.new)
     methods = [m for m in base_methods if m in new_methods]
     replaced = sorted(set(base) & set(new))
-    added = sorted(set(new) - set(base))
-    merged = {row: new.get(row) or base[row] for row in sorted(set(base) | set(new))}
+    added = [] if args.base_rows_only else sorted(set(new) - set(base))
+    merged = {row: new.get(row) or base[row] for row in sorted(set(base) | set(added))}
     for row in replaced:
         if base[row]["pair"] != new[row]["pair"]:
             raise SystemExit(f"row {row} is {base[row]['pair']} in {args.base} but {new[row]['pair']} in {args.new}: "

@@ -495,7 +495,8 @@ def body_axis(V, F, landmarker: PoseLandmarker, n_yaw: int, min_usable: int = 10
     from +Y), ``median_score``, ``n_usable`` and ``n_top`` / ``n_bottom`` (usable landmarks, of each end). The axis
     is None (tilt NaN) unless the model sees a person with at least ``min_usable`` usable landmarks, and
     :data:`AXIS_MIN_END` at each end: a toy creature laid on its side passes the person gate with 3 or 4
-    usable (at most 1 at the head), TOSCA's lying women have 12-16, every FAUST, SHREC'19 and TOSCA human and gorilla 8-21."""
+    usable (at most 1 at the head), TOSCA's lying women 12-16, and the 24 TOSCA shapes, 20 FAUST and 11 SHREC'19
+    scans probed 8-21."""
     from nssm.config import section_defaults
     from nssm.views.render import render_views
 

@@ -176,8 +176,8 @@ properties:
           auto: pose where the model and ai-edge-litert are installed (make setup), else off with a warning.
           Why: renders, alignment and matching compare the two shapes view by view about +Y, and no yaw
           relates a woman lying on the floor to a standing gorilla (TOSCA's woman_06, 09 and 10: body axes
-          64-84 degrees from up under the dataset's +Z, every other TOSCA, FAUST and SHREC'19 shape at most 34;
-          bench/results/upright_tosca_noniso.md). About 1.5 s a shape.
+          64-84 degrees from up under the dataset's +Z, the other 21 TOSCA shapes at most 34; no shape of the FAUST,
+          SHREC'19 and SHREC'07 dev lists is turned; bench/results/upright_<dataset>.md). About 1.5 s a shape.
       upright_min_tilt_deg:
         type: number
         minimum: 0
@@ -192,8 +192,8 @@ properties:
         description: >
           upright: the body's axis is read only where the model finds at least this many usable landmarks, two or
           more of them at each end (head and shoulders; hips, knees and feet). A toy creature laid on its side
-          passes the person gate with 3 or 4 (at most one at the head); TOSCA's lying women have 12-16, FAUST's and SHREC'19's
-          people 18-21. Standing shapes with fewer (TOSCA's gorilla_02: 8) are left as they are.
+          passes the person gate with 3 or 4 (at most one at the head); TOSCA's lying women have 12-16, the FAUST and SHREC'19
+          people probed (20 and 11) 18-21. Standing shapes with fewer (TOSCA's gorilla_02: 8) are left as they are.
       upright_n_yaw:
         type: integer
         minimum: 1

@@ -64,11 +64,9 @@ def main() -> None:
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
 
-    from nssm.cli import Context
     from nssm.config import stage_params
-    from nssm.stages.intake import stand_up_a_person
     from nssm.data.datasets import adapter, orientation_references, read_pairs
-    from nssm.data.intake import _UP_AXES, intake_mesh
+    from nssm.data.intake import _UP_AXES, intake_mesh, stand_up_a_person
     from nssm.data.meshio import read_mesh
     from nssm.errors import NssmError
 
@@ -91,7 +89,7 @@ def main() -> None:
                 reference = (ref_result.vertices, ref_result.faces) if ref_result is not None else None
                 results[key] = intake_mesh(V, F, shape, {**params, "up_axis": base}, reference=reference)
                 if rule.endswith(UPRIGHT):  # as the intake stage does after the up axis
-                    results[key] = stand_up_a_person(results[key], {**params, "upright": "pose"}, Context())[0]
+                    results[key] = stand_up_a_person(results[key], {**params, "upright": "pose"}, REPO)[0]
             except NssmError as exc:
                 print(f"{shape} ({rule}): refused: {str(exc).splitlines()[0]}", file=sys.stderr)
                 results[key] = None

@@ -179,15 +179,7 @@ def intake_mesh(V, F, path, params: dict, reference=None) -> IntakeResult:
     if up_warning:
         log.warning("%s", up_warning)
         warnings.append(up_warning)
-    R = _UP_AXES[up_axis]
-    rotated = work.V @ R.T
-    lo, hi = rotated.min(0), rotated.max(0)
-    centre = 0.5 * (lo + hi)
-    scale = 1.0 / float((hi - lo).max())
-    Vn = scale * (rotated - centre)
-    transform = np.eye(4)
-    transform[:3, :3] = scale * R
-    transform[:3, 3] = -scale * centre
+    Vn, transform, scale = _rotate_and_normalise(work.V, _UP_AXES[up_axis])
     area = topology.surface_area(Vn, work.F)
     return IntakeResult(
         vertices=Vn,
@@ -208,6 +200,19 @@ def intake_mesh(V, F, path, params: dict, reference=None) -> IntakeResult:
     )
 
 
+def _rotate_and_normalise(V: np.ndarray, R: np.ndarray):
+    """``V`` turned by ``R``, its bounding box centred and its longest side scaled to 1: ``(vertices, transform
+    (4,4) of the step, scale)``."""
+    rotated = V @ R.T
+    lo, hi = rotated.min(0), rotated.max(0)
+    centre = 0.5 * (lo + hi)
+    scale = 1.0 / float((hi - lo).max())
+    transform = np.eye(4)
+    transform[:3, :3] = scale * R
+    transform[:3, 3] = -scale * centre
+    return scale * (rotated - centre), transform, scale
+
+
 def rotation_onto_y(axis: np.ndarray) -> np.ndarray:
     """The least rotation ``(3,3)`` that takes the unit vector ``axis`` onto +Y (a half turn about +X where
     ``axis`` points down)."""
@@ -225,17 +230,44 @@ def stand_upright(result: IntakeResult, axis: np.ndarray) -> IntakeResult:
     """``result`` turned by the least rotation that takes ``axis`` (in its normalised coordinates: a person's
     feet-to-head direction, :func:`nssm.views.pose.body_axis`) onto +Y, then normalised again (bounding box
     centred, longest side 1); ``transform`` composes both steps, vertex and face numbering are kept."""
-    R = rotation_onto_y(axis)
-    rotated = result.vertices @ R.T
-    lo, hi = rotated.min(0), rotated.max(0)
-    centre = 0.5 * (lo + hi)
-    scale = 1.0 / float((hi - lo).max())
-    step = np.eye(4)
-    step[:3, :3] = scale * R
-    step[:3, 3] = -scale * centre
-    V = scale * (rotated - centre)
+    V, step, scale = _rotate_and_normalise(result.vertices, rotation_onto_y(axis))
     return dataclasses.replace(result, vertices=V, transform=step @ result.transform, scale=result.scale * scale,
                                area=topology.surface_area(V, result.faces), stood_up=True)
+
+
+def stand_up_a_person(result: IntakeResult, params: dict, repo=None, threads: int = 1):
+    """``intake.upright``: ``(result, attrs)``, the result turned by :func:`nssm.data.intake.stand_upright`
+    where the pose model finds a person whose body axis is tilted more than ``upright_min_tilt_deg`` from +Y;
+    ``attrs`` are the intake artifact's ``upright_*``. ``repo``: the folder the model path is relative to."""
+    import json
+
+    from nssm.views.pose import PoseLandmarker, body_axis, resolve_upright
+
+    rule, model_path = resolve_upright(params, repo)
+    attrs = {"upright_rule": rule, "upright_turned": False, "upright_axis_json": "null",
+             "upright_tilt_deg": float("nan"), "upright_median_score": 0.0, "upright_n_usable": 0}
+    if rule == "off":
+        return result, attrs
+    landmarker = PoseLandmarker(model_path, threads=threads, key="intake.upright")
+    found = body_axis(result.vertices, result.faces, landmarker, params["upright_n_yaw"],
+                      min_usable=params["upright_min_landmarks"])
+    axis = found["axis"]
+    attrs.update(upright_axis_json=json.dumps(None if axis is None else [round(float(x), 6) for x in axis]),
+                 upright_tilt_deg=found["tilt_deg"], upright_median_score=found["median_score"],
+                 upright_n_usable=found["n_usable"])
+    if axis is None:
+        log.info("upright: no person's axis found (median pose score %.2f; %d landmarks usable, %d of the head and "
+                 "shoulders, %d of the legs): left as it is", found["median_score"], found["n_usable"], found["n_top"],
+                 found["n_bottom"])
+        return result, attrs
+    if found["tilt_deg"] <= params["upright_min_tilt_deg"]:
+        log.info("upright: the body's axis is %.0f degrees from up: left as it is", found["tilt_deg"])
+        return result, attrs
+    log.warning("upright: the body's axis %s is %.0f degrees from up (more than intake.upright_min_tilt_deg %g): "
+                "the shape is turned to stand the person up", np.round(axis, 2).tolist(), found["tilt_deg"],
+                params["upright_min_tilt_deg"])
+    attrs["upright_turned"] = True
+    return stand_upright(result, axis), attrs
 
 
 def match_up_axis(V, F, reference_V, reference_F, n_samples: int = 1500) -> tuple[str, dict]:

@@ -74,7 +74,7 @@ LAYOUTS = (
 
 def run(inputs: dict, out: Path, params: dict, ctx: Context):
     """Read ``mesh_path``, run :func:`intake_mesh`, write the ``intake`` artifact to ``out``."""
-    from nssm.data.intake import InputMeshError, intake_mesh
+    from nssm.data.intake import InputMeshError, intake_mesh, stand_up_a_person
     mesh_path = inputs["mesh"]
     import json
 
@@ -96,7 +96,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
         ref = read_artifact(reference, "intake", fields=["vertices", "faces"])
         ref_mesh = (ref["vertices"], ref["faces"])
     result = intake_mesh(V, F, mesh_path, params, reference=ref_mesh)
-    result, upright = stand_up_a_person(result, params, ctx)
+    result, upright = stand_up_a_person(result, params, ctx.repo, ctx.threads)
     write_artifact(
         out,
         "intake",
@@ -135,37 +135,3 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
     )
     return result
 
-
-def stand_up_a_person(result, params: dict, ctx: Context):
-    """``intake.upright``: ``(result, attrs)``, the result turned by :func:`nssm.data.intake.stand_upright`
-    where the pose model finds a person whose body axis is tilted more than ``upright_min_tilt_deg`` from +Y."""
-    import json
-
-    from nssm.data.intake import stand_upright
-    from nssm.views.pose import PoseLandmarker, body_axis, resolve_upright
-
-    rule, model_path = resolve_upright(params, ctx.repo)
-    attrs = {"upright_rule": rule, "upright_turned": False, "upright_axis_json": "null",
-             "upright_tilt_deg": float("nan"), "upright_median_score": 0.0, "upright_n_usable": 0}
-    if rule == "off":
-        return result, attrs
-    landmarker = PoseLandmarker(model_path, threads=ctx.threads, key="intake.upright")
-    found = body_axis(result.vertices, result.faces, landmarker, params["upright_n_yaw"],
-                      min_usable=params["upright_min_landmarks"])
-    axis = found["axis"]
-    attrs.update(upright_axis_json=json.dumps(None if axis is None else [round(float(x), 6) for x in axis]),
-                 upright_tilt_deg=found["tilt_deg"], upright_median_score=found["median_score"],
-                 upright_n_usable=found["n_usable"])
-    if axis is None:
-        log.info("upright: no person's axis found (median pose score %.2f; %d landmarks usable, %d of the head and "
-                 "shoulders, %d of the legs): left as it is", found["median_score"], found["n_usable"], found["n_top"],
-                 found["n_bottom"])
-        return result, attrs
-    if found["tilt_deg"] <= params["upright_min_tilt_deg"]:
-        log.info("upright: the body's axis is %.0f degrees from up: left as it is", found["tilt_deg"])
-        return result, attrs
-    log.warning("upright: the body's axis %s is %.0f degrees from up (more than intake.upright_min_tilt_deg %g): "
-                "the shape is turned to stand the person up", np.round(axis, 2).tolist(), found["tilt_deg"],
-                params["upright_min_tilt_deg"])
-    attrs["upright_turned"] = True
-    return stand_upright(result, axis), attrs

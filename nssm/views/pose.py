@@ -487,11 +487,10 @@ AXIS_BOTTOM = ("left_hip", "right_hip", "left_knee", "right_knee", "left_ankle",
                "right_heel")
 
 
-def body_axis(V, F, landmarker: PoseLandmarker, n_yaw: int, min_usable: int = 10, params: dict | None = None) -> dict:
+def body_axis(V, F, landmarker: PoseLandmarker, n_yaw: int, min_usable: int = 10) -> dict:
     """Which way a person's head points: the pose model on ``n_yaw`` roll-0 views of the normalised mesh
     (render_views' defaults otherwise), read as :func:`shape_landmarks` reads a shape (crop turns included, so a
-    person lying down is found). ``params``: the landmark thresholds (vit_features' keys; their defaults where
-    None). Returns ``axis (3,)`` (unit, from the bottom landmarks' mean to the top ones'), ``tilt_deg`` (its angle
+    person lying down is found), with vit_features' landmark thresholds at their defaults. Returns ``axis (3,)`` (unit, from the bottom landmarks' mean to the top ones'), ``tilt_deg`` (its angle
     from +Y), ``median_score``, ``n_usable`` and ``n_top`` / ``n_bottom`` (usable landmarks, of each end). The axis
     is None (tilt NaN) unless the model sees a person with at least ``min_usable`` usable landmarks, and
     :data:`AXIS_MIN_END` at each end: a toy creature laid on its side passes the person gate with 3 or 4
@@ -500,7 +499,7 @@ def body_axis(V, F, landmarker: PoseLandmarker, n_yaw: int, min_usable: int = 10
     from nssm.config import section_defaults
     from nssm.views.render import render_views
 
-    params = {**section_defaults("vit_features"), **(params or {})}
+    params = section_defaults("vit_features")
     render = {**section_defaults("render_views"), "n_yaw": int(n_yaw), "n_roll": 2}  # rolls -90 and 0
     views = render_views(V, F, render, progress=False)
     views.update(n_roll=2, resolution=render["resolution"], yfov_deg=render["yfov_deg"],

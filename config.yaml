@@ -127,6 +127,7 @@ cone_selection:
   layout_check: true
   landmark_cones: true      # three body landmarks found on both shapes are the cones; else from the fuzzy matches
   landmark_tau_min: 0.2     # landmark cones may be this close (tau lowered by tau_step) before the matches' are taken
+  landmark_fill: true       # only one or two landmark cones: the matches fill the rest (else all three from the matches)
 
 cut_slim:
   tutte_reweight_iterations: 10

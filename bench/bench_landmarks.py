@@ -36,6 +36,23 @@ def point_errors(src_xyz, tgt_xyz, ia, VA, VB, gx, gy, sqrt_area):
     return np.linalg.norm(VB[gy[j]] - tgt_xyz, axis=1) / sqrt_area
 
 
+def pair_with_truth(dataset: str, root: Path, base: Path, src: str, tgt: str):
+    """A finished pair's intake and vit-features artifacts and its ground truth in intake numbering:
+    ``(intake_a, intake_b, features_a, features_b, gx, gy, sqrt(area of B))``."""
+    from bench_up_match import ground_truth_ids
+
+    from nssm.artifact import read_artifact
+    from nssm.matching.matches import read_features
+
+    shapes = base / "shapes"
+    ia, ib = (read_artifact(shapes / s / "intake.h5", "intake") for s in (src, tgt))
+    fa, fb = read_features(shapes / src / "vit-features.h5"), read_features(shapes / tgt / "vit-features.h5")
+    x_ids, y_ids = ground_truth_ids(dataset, root, src, tgt)
+    gx, gy = ia["vertex_from_input"][x_ids], ib["vertex_from_input"][y_ids]
+    ok = (gx >= 0) & (gy >= 0)
+    return ia, ib, fa, fb, gx[ok], gy[ok], float(np.sqrt(ib.attrs["area"]))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dataset", required=True)
@@ -44,11 +61,9 @@ def main() -> None:
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
 
-    from bench_up_match import ground_truth_ids
-
     from nssm.artifact import read_artifact
     from nssm.config import stage_params
-    from nssm.matching.matches import lift_matches, read_features, read_views
+    from nssm.matching.matches import lift_matches, read_views
     from nssm.views.pose import LANDMARK_NAMES, USED
 
     cfg, entry, chosen = dev_rows(args.dataset, args.rows)
@@ -63,14 +78,8 @@ def main() -> None:
     summary = {"with": [], "without": [], "lm": []}
     for row, half, src, tgt in chosen:
         shapes, pair = base / "shapes", base / "pairs" / src / tgt
-        ia, ib = (read_artifact(shapes / s / "intake.h5", "intake") for s in (src, tgt))
-        fa, fb = read_features(shapes / src / "vit-features.h5"), read_features(shapes / tgt / "vit-features.h5")
-        x_ids, y_ids = ground_truth_ids(args.dataset, Path(entry["root"]), src, tgt)
-        gx, gy = ia["vertex_from_input"][x_ids], ib["vertex_from_input"][y_ids]
-        ok = (gx >= 0) & (gy >= 0)
-        gx, gy = gx[ok], gy[ok]
+        ia, ib, fa, fb, gx, gy, sqrt_area = pair_with_truth(args.dataset, Path(entry["root"]), base, src, tgt)
         VA, FA, VB, FB = ia["vertices"], ia["faces"], ib["vertices"], ib["faces"]
-        sqrt_area = float(np.sqrt(ib.attrs["area"]))
 
         def xyz(V, F, face, bary):
             return np.einsum("kj,kjd->kd", bary, V[F[face]])

@@ -76,8 +76,8 @@ class Cones:
     tau_requested: float
     centre: int
     n_candidates: int
-    selection: str = "count"  # count, eccentric where the count-ranked cones failed the layout check, or landmarks
-    landmarks: tuple = ()  # with selection landmarks: the index into select_cones' landmark_pairs of each cone
+    selection: str = "count"  # count, eccentric where the count-ranked cones failed the layout check, landmarks or landmarks+count
+    landmarks: tuple = ()  # with selection landmarks(+count): the index into select_cones' landmark_pairs of each landmark cone
 
     @property
     def tau_lowered(self) -> bool:
@@ -206,6 +206,7 @@ def select_cones(
     layout_check=None,
     landmark_pairs=None,
     landmark_tau_min: float | None = None,
+    landmark_fill: bool = False,
 ) -> Cones:
     """Select ``n_cones`` corresponding cones on A and B from fuzzy matches.
 
@@ -229,6 +230,12 @@ def select_cones(
             Why: on TOSCA's gorilla -> human pairs the landmarks lie 0.01-0.16 sqrt(area) from their ground-truth
             images, the best-counted match faces 0.03-0.41 (2-4 matches a face pair), and distill-map pins
             the cones onto each other.
+        landmark_fill: with fewer than ``n_cones`` landmark pairs, they are still the first cones and the matches'
+            best-counted candidates fill the rest (the same greedy at ``tau`` down to ``tau_min``; ``selection``
+            ``landmarks+count``), where they pass ``layout_check``. Why: TOSCA's gorilla_04 sits with its hands on
+            its head, so its wrists touch another part and only its ankles remain; three match cones put the maps
+            of gorilla_04 -> man_04 and -> woman_05 0.243 and 0.226 sqrt(area) off, the ankles and one match cone
+            0.131 and 0.157.
     Raises:
         ConeSelectionError: fewer than ``n_cones`` candidate pairs, or no separated set even
             at ``tau_min`` (the message gives the candidate count and best separation).
@@ -246,7 +253,7 @@ def select_cones(
             f"{n_cones} cones need at least {n_cones} distinct matched face pairs"
         )
     n_landmarks = 0
-    if landmark_pairs is not None and len(landmark_pairs[0]) >= n_cones:
+    if landmark_pairs is not None and len(landmark_pairs[0]) >= (1 if landmark_fill else n_cones):
         lm_a, lm_b, lm_confidence = (np.asarray(x).ravel() for x in landmark_pairs)
         lm_a, lm_b = lm_a.astype(np.int64), lm_b.astype(np.int64)
         lm_counts = np.array([np.count_nonzero((src_face == i) & (tgt_face == j)) for i, j in zip(lm_a, lm_b)],
@@ -292,8 +299,8 @@ def select_cones(
         sep = 0.5 * (sep_a + sep_b)
         return sel_a, sel_b, sep_a, sep_b, sep, int(np.argmin(sep.max(axis=1)))
 
-    if n_landmarks:
-        by_confidence = np.lexsort((np.arange(n_landmarks), -lm_confidence))
+    by_confidence = np.lexsort((np.arange(n_landmarks), -lm_confidence)) if n_landmarks else np.zeros(0, np.int64)
+    if n_landmarks >= n_cones:
         try:
             floor = tau if landmark_tau_min is None else landmark_tau_min
             idx, t = separated(by_confidence, thresholds=[x for x in thresholds if x >= floor - 1e-12] or [tau])
@@ -308,6 +315,12 @@ def select_cones(
                 return _cones(landmark_cones, idx, fa, fb, counts, t, tau, len(fa) - n_landmarks, "landmarks",
                               landmarks=tuple(int(i) for i in idx))
 
+    if 0 < n_landmarks < n_cones:
+        filled = _filled(separated, centred, layout_check, np.r_[by_confidence, from_matches])
+        if filled is not None:
+            idx, t, chosen = filled
+            return _cones(chosen, idx, fa, fb, counts, t, tau, len(fa) - n_landmarks, "landmarks+count",
+                          landmarks=tuple(int(i) for i in idx if i < n_landmarks))
     idx, t = separated(from_matches)
     sel_a, sel_b, sep_a, sep_b, sep, centre = centred(idx)
     selection = "count"
@@ -330,6 +343,23 @@ def select_cones(
         log.warning("cone separation threshold lowered from %.3f to %.3f", tau, t)
     return _cones((sel_a, sel_b, sep_a, sep_b, sep, centre), idx, fa, fb, counts, t, tau, len(fa) - n_landmarks,
                   selection)
+
+
+def _filled(separated, centred, layout_check, order):
+    """``(idx, tau, centred cones)`` of the greedy over ``order`` (the landmarks, then the matches' candidates),
+    or None where no separated set exists or it fails ``layout_check`` (logged)."""
+    try:
+        idx, t = separated(order)
+    except ConeSelectionError as why:
+        log.info("landmark cones filled from the matches: %s; taking all three from the matches", why)
+        return None
+    chosen = centred(idx)
+    reason = layout_check(chosen[0], chosen[1], chosen[5]) if layout_check else None
+    if reason:
+        log.warning("the landmark cones filled from the matches cannot be laid out (%s): taking all three from "
+                    "the matches", reason)
+        return None
+    return idx, t, chosen
 
 
 def _cones(chosen, idx, fa, fb, counts, t, tau, n_candidates, selection, landmarks=()) -> Cones:

@@ -1,6 +1,6 @@
 """cone-selection (per pair): three corresponding, well separated cones: body landmarks found on both shapes
-where there are three (``landmark_cones``), else from the fuzzy matches, by bipartite matching on the face x
-face count matrix.
+where there are three (``landmark_cones``; fewer are filled from the matches with ``landmark_fill``), else from
+the fuzzy matches, by bipartite matching on the face x face count matrix.
 """
 
 from __future__ import annotations
@@ -48,9 +48,10 @@ LAYOUTS = (
             ("tau_lowered", "whether tau had to be lowered"),
             ("n_candidates", "agreed candidate pairs"),
             ("selection", "landmarks (body landmarks of both vit-features artifacts, cone_selection.landmark_cones), "
-                          "count (ranked by match count), eccentric (by eccentricity on A, where the count-ranked cones "
+                          "landmarks+count (the one or two landmarks there were, the rest from the matches: "
+                          "cone_selection.landmark_fill), count (ranked by match count), eccentric (by eccentricity on A, where the count-ranked cones "
                           "failed cone_selection.layout_check: the reason follows), or off (no check, no landmarks)"),
-            ("cone_landmarks_json", "the landmark each cone is (JSON list of names; empty unless selection is landmarks)"),
+            ("cone_landmarks_json", "the landmarks among the cones (JSON list of names; empty unless selection is landmarks or landmarks+count)"),
         ),
     ),
 )
@@ -79,7 +80,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
     cones = select_cones(a["vertices"], a["faces"], b["vertices"], b["faces"], m["src_face"], m["tgt_face"],
                          n_cones=params["n_cones"], tau=params["tau"], tau_step=params["tau_step"],
                          tau_min=params["tau_min"], layout_check=both_laid_out if params["layout_check"] else None,
-                         landmark_pairs=landmark_pairs, landmark_tau_min=params["landmark_tau_min"])
+                         landmark_pairs=landmark_pairs, landmark_tau_min=params["landmark_tau_min"],
+                         landmark_fill=params["landmark_fill"])
     arrays = {
         "vertices_a": np.asarray(cones.vertices_a, dtype=np.int64),
         "vertices_b": np.asarray(cones.vertices_b, dtype=np.int64),
@@ -103,7 +105,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
         log.warning("tau lowered from %.3g to %.3g to find 3 separated cones", cones.tau_requested, cones.tau)
     log.info("cones A %s, B %s, centre %d, min separation %.3f, %s", arrays["vertices_a"].tolist(),
              arrays["vertices_b"].tolist(), cones.centre, cones.min_separation(),
-             f"landmarks {landmark_names_json([columns[i] for i in cones.landmarks])}" if cones.landmarks
+             f"{selection}: landmarks {landmark_names_json([columns[i] for i in cones.landmarks])}" if cones.landmarks
              else f"from the fuzzy matches ({selection})")
     return cones
 

@@ -188,6 +188,23 @@ def test_landmarks_become_the_cones_in_order_of_confidence(pair):
     assert cones.min_separation() >= 0.3 and cones.n_candidates == len(candidate_pairs(src, tgt, len(FA), len(FB))[0])
 
 
+def test_two_landmarks_are_filled_with_a_match_cone_only_with_landmark_fill(pair, cones):
+    """Two landmarks (the rest touching another part, as on TOSCA's gorilla_04): with landmark_fill both are cones
+    and the third is a candidate of the matches, at least tau from both; without it all three are the matches'."""
+    VA, FA, VB, FB, src, tgt = pair
+    picks = gt_vertices("tr_reg_000")[[0, 3000]]
+    lm = landmark_candidates("tr_reg_000", "tr_reg_001", picks, [0.6, 0.9])
+    plain = select_cones(VA, FA, VB, FB, src, tgt, landmark_pairs=lm)
+    assert plain.selection == "count" and plain.landmarks == ()
+    assert np.array_equal(plain.vertices_a, cones.vertices_a) and np.array_equal(plain.vertices_b, cones.vertices_b)
+    filled = select_cones(VA, FA, VB, FB, src, tgt, landmark_pairs=lm, landmark_fill=True)
+    assert filled.selection == "landmarks+count" and filled.landmarks == (1, 0)  # by confidence
+    assert np.array_equal(filled.faces_a[:2], lm[0][[1, 0]]) and np.array_equal(filled.faces_b[:2], lm[1][[1, 0]])
+    fa, fb, _ = candidate_pairs(src, tgt, len(FA), len(FB))
+    assert any(filled.faces_a[2] == a and filled.faces_b[2] == b for a, b in zip(fa, fb))
+    assert filled.min_separation() >= filled.tau - 1e-9 and filled.tau == 0.3
+
+
 def test_landmarks_too_close_together_leave_the_cones_to_the_matches(pair, cones):
     VA, FA, VB, FB, src, tgt = pair
     gt_a = gt_vertices("tr_reg_000")

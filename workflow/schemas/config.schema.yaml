@@ -530,6 +530,17 @@ properties:
           `cone_landmarks_json` which. Distill-map pins each cone of A onto its cone of B, and on TOSCA's
           gorilla -> human pairs the landmarks lie 0.01-0.16 sqrt(area) from their ground-truth images where the
           best-counted match faces lie 0.03-0.41.
+      landmark_fill:
+        type: boolean
+        default: true
+        description: >
+          Where only one or two landmarks can be cones (landmark_cones: the others are not found on both shapes,
+          or touch another part), they are still cones, and the fuzzy matches' best-counted candidates fill the
+          rest (the same greedy, tau lowered down to tau_min; kept when they pass layout_check; `selection`
+          landmarks+count). False: all three come from the matches then. TOSCA's gorilla_04 holds its hands on
+          its head, so only its ankles remain against man_04 and woman_05: with three match cones their maps
+          scored 0.243 and 0.226, with the ankles and one match cone 0.131 and 0.157; against woman_06 only its
+          right elbow remains, 0.271 -> 0.282 (bench/results/quality_tosca_noniso_landmark_fill.md).
 
   cut_slim:
     type: object

@@ -11,7 +11,8 @@ not in the per-pair sections, so they are not merged: read them in the two table
     python bench/merge_quality_tables.py --base bench/results/quality_tosca_noniso.md \
         --new bench/results/quality_tosca_noniso_upright.md --out bench/results/quality_tosca_noniso_merged.md
 
-Say why the rows kept from ``--base`` are unchanged (``--why``): it is recorded with the table.
+Say why the rows kept from ``--base`` are unchanged (``--why``): it is recorded with the table. The merged
+rows are written in the per-pair format too, so a merged table can be the ``--base`` of a later merge.
 """
 
 from __future__ import annotations
@@ -99,6 +100,12 @@ def main():
         cells = [f"{base[row][m][0]:.3f} -> {new[row][m][0]:.3f}" if m in base[row] and m in new[row] else "-"
                  for m in methods]
         lines.append(f"| {row} | {new[row]['half']} | {new[row]['pair']} | " + " | ".join(cells) + " |")
+    # the merged rows in bench_quality.py's per-pair format, so that a merged table can be the --base of the next
+    lines += ["", "## per pair", "", "| row | half | pair | " + " | ".join(f"{m} Acc (sym)" for m in methods) + " |",
+              "|---|---|---|" + "---|" * len(methods)]
+    for row, entry in merged.items():
+        cells = [f"{entry[m][0]:.3f} ({entry[m][1]:.3f})" if m in entry else "-" for m in methods]
+        lines.append(f"| {row} | {entry['half']} | {entry['pair']} | " + " | ".join(cells) + " |")
     publish(lines, args.out)
 
 

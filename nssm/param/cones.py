@@ -76,8 +76,9 @@ class Cones:
     tau_requested: float
     centre: int
     n_candidates: int
-    selection: str = "count"  # count, eccentric where the count-ranked cones failed the layout check, landmarks or landmarks+count
-    landmarks: tuple = ()  # with selection landmarks(+count): the index into select_cones' landmark_pairs of each landmark cone
+    # count, eccentric where the count-ranked cones failed the layout check, landmarks or landmarks+count
+    selection: str = "count"
+    landmarks: tuple = ()  # the index into select_cones' landmark_pairs of each cone that is a landmark
 
     @property
     def tau_lowered(self) -> bool:
@@ -252,13 +253,14 @@ def select_cones(
             f"(on {len(np.unique(src_face))} face(s) of A and {len(np.unique(tgt_face))} of B); "
             f"{n_cones} cones need at least {n_cones} distinct matched face pairs"
         )
-    n_landmarks = 0
+    n_landmarks, by_confidence = 0, np.zeros(0, np.int64)
     if landmark_pairs is not None and len(landmark_pairs[0]) >= (1 if landmark_fill else n_cones):
         lm_a, lm_b, lm_confidence = (np.asarray(x).ravel() for x in landmark_pairs)
         lm_a, lm_b = lm_a.astype(np.int64), lm_b.astype(np.int64)
         lm_counts = np.array([np.count_nonzero((src_face == i) & (tgt_face == j)) for i, j in zip(lm_a, lm_b)],
                              np.int64)
         n_landmarks = len(lm_a)
+        by_confidence = np.lexsort((np.arange(n_landmarks), -lm_confidence))
         fa, fb, counts = np.r_[lm_a, fa], np.r_[lm_b, fb], np.r_[lm_counts, counts]
     va = representative_vertices(VA, FA, fa)
     vb = representative_vertices(VB, FB, fb)
@@ -299,28 +301,18 @@ def select_cones(
         sep = 0.5 * (sep_a + sep_b)
         return sel_a, sel_b, sep_a, sep_b, sep, int(np.argmin(sep.max(axis=1)))
 
-    by_confidence = np.lexsort((np.arange(n_landmarks), -lm_confidence)) if n_landmarks else np.zeros(0, np.int64)
+    found = None
     if n_landmarks >= n_cones:
-        try:
-            floor = tau if landmark_tau_min is None else landmark_tau_min
-            idx, t = separated(by_confidence, thresholds=[x for x in thresholds if x >= floor - 1e-12] or [tau])
-        except ConeSelectionError as why:
-            log.info("landmark cones: %s; taking the cones from the fuzzy matches", why)
-        else:
-            landmark_cones = centred(idx)
-            reason = layout_check(landmark_cones[0], landmark_cones[1], landmark_cones[5]) if layout_check else None
-            if reason:
-                log.warning("the landmark cones cannot be laid out (%s): taking them from the fuzzy matches", reason)
-            else:
-                return _cones(landmark_cones, idx, fa, fb, counts, t, tau, len(fa) - n_landmarks, "landmarks",
-                              landmarks=tuple(int(i) for i in idx))
-
-    if 0 < n_landmarks < n_cones:
-        filled = _filled(separated, centred, layout_check, np.r_[by_confidence, from_matches])
-        if filled is not None:
-            idx, t, chosen = filled
-            return _cones(chosen, idx, fa, fb, counts, t, tau, len(fa) - n_landmarks, "landmarks+count",
-                          landmarks=tuple(int(i) for i in idx if i < n_landmarks))
+        floor = tau if landmark_tau_min is None else landmark_tau_min
+        found = _laid_out(separated, centred, layout_check, by_confidence, "landmarks",
+                          thresholds=[x for x in thresholds if x >= floor - 1e-12] or [tau])
+    elif n_landmarks:
+        found = _laid_out(separated, centred, layout_check, np.r_[by_confidence, from_matches],
+                          "landmarks+count")
+    if found is not None:
+        idx, t, chosen, selection = found
+        return _cones(chosen, idx, fa, fb, counts, t, tau, len(fa) - n_landmarks, selection,
+                      landmarks=tuple(int(i) for i in idx if i < n_landmarks))
     idx, t = separated(from_matches)
     sel_a, sel_b, sep_a, sep_b, sep, centre = centred(idx)
     selection = "count"
@@ -345,21 +337,21 @@ def select_cones(
                   selection)
 
 
-def _filled(separated, centred, layout_check, order):
-    """``(idx, tau, centred cones)`` of the greedy over ``order`` (the landmarks, then the matches' candidates),
-    or None where no separated set exists or it fails ``layout_check`` (logged)."""
+def _laid_out(separated, centred, layout_check, order, selection, thresholds=None):
+    """``(idx, tau, centred cones, selection)`` of the greedy over the candidates in ``order`` (the landmarks, or
+    the landmarks then the matches' candidates), or None where no separated set exists or it fails
+    ``layout_check`` (logged: the cones then all come from the fuzzy matches)."""
     try:
-        idx, t = separated(order)
+        idx, t = separated(order) if thresholds is None else separated(order, thresholds=thresholds)
     except ConeSelectionError as why:
-        log.info("landmark cones filled from the matches: %s; taking all three from the matches", why)
+        log.info("%s cones: %s; taking the cones from the fuzzy matches", selection, why)
         return None
     chosen = centred(idx)
     reason = layout_check(chosen[0], chosen[1], chosen[5]) if layout_check else None
     if reason:
-        log.warning("the landmark cones filled from the matches cannot be laid out (%s): taking all three from "
-                    "the matches", reason)
+        log.warning("the %s cones cannot be laid out (%s): taking the cones from the fuzzy matches", selection, reason)
         return None
-    return idx, t, chosen
+    return idx, t, chosen, selection
 
 
 def _cones(chosen, idx, fa, fb, counts, t, tau, n_candidates, selection, landmarks=()) -> Cones:

@@ -49,9 +49,11 @@ LAYOUTS = (
             ("n_candidates", "agreed candidate pairs"),
             ("selection", "landmarks (body landmarks of both vit-features artifacts, cone_selection.landmark_cones), "
                           "landmarks+count (the one or two landmarks there were, the rest from the matches: "
-                          "cone_selection.landmark_fill), count (ranked by match count), eccentric (by eccentricity on A, where the count-ranked cones "
+                          "cone_selection.landmark_fill), count (ranked by match count), eccentric (by eccentricity "
+                          "on A, where the count-ranked cones "
                           "failed cone_selection.layout_check: the reason follows), or off (no check, no landmarks)"),
-            ("cone_landmarks_json", "the landmarks among the cones (JSON list of names; empty unless selection is landmarks or landmarks+count)"),
+            ("cone_landmarks_json", "the landmarks among the cones (JSON list of names; empty unless selection is "
+                                    "landmarks or landmarks+count)"),
         ),
     ),
 )
@@ -105,7 +107,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
         log.warning("tau lowered from %.3g to %.3g to find 3 separated cones", cones.tau_requested, cones.tau)
     log.info("cones A %s, B %s, centre %d, min separation %.3f, %s", arrays["vertices_a"].tolist(),
              arrays["vertices_b"].tolist(), cones.centre, cones.min_separation(),
-             f"{selection}: landmarks {landmark_names_json([columns[i] for i in cones.landmarks])}" if cones.landmarks
+             f"{selection}: landmarks {landmark_names_json([columns[i] for i in cones.landmarks])}"
+             if cones.landmarks
              else f"from the fuzzy matches ({selection})")
     return cones
 

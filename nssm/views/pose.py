@@ -490,12 +490,12 @@ AXIS_BOTTOM = ("left_hip", "right_hip", "left_knee", "right_knee", "left_ankle",
 def body_axis(V, F, landmarker: PoseLandmarker, n_yaw: int, min_usable: int = 10) -> dict:
     """Which way a person's head points: the pose model on ``n_yaw`` roll-0 views of the normalised mesh
     (render_views' defaults otherwise), read as :func:`shape_landmarks` reads a shape (crop turns included, so a
-    person lying down is found), with vit_features' landmark thresholds at their defaults. Returns ``axis (3,)`` (unit, from the bottom landmarks' mean to the top ones'), ``tilt_deg`` (its angle
-    from +Y), ``median_score``, ``n_usable`` and ``n_top`` / ``n_bottom`` (usable landmarks, of each end). The axis
-    is None (tilt NaN) unless the model sees a person with at least ``min_usable`` usable landmarks, and
-    :data:`AXIS_MIN_END` at each end: a toy creature laid on its side passes the person gate with 3 or 4
-    usable (at most 1 at the head), TOSCA's lying women 12-16, and the 24 TOSCA shapes, 20 FAUST and 11 SHREC'19
-    scans probed 8-21."""
+    person lying down is found), with vit_features' landmark thresholds at their defaults. Returns ``axis (3,)``
+    (unit, from the bottom landmarks' mean to the top ones'), ``tilt_deg`` (its angle from +Y), ``median_score``,
+    ``n_usable`` and ``n_top`` / ``n_bottom`` (usable landmarks, of each end). The axis is None (tilt NaN) unless
+    the model sees a person with at least ``min_usable`` usable landmarks, and :data:`AXIS_MIN_END` at each end: a
+    toy creature laid on its side passes the person gate with 3 or 4 usable (at most 1 at the head), TOSCA's lying
+    women 12-16, and the 24 TOSCA shapes, 20 FAUST and 11 SHREC'19 scans probed 8-21."""
     from nssm.config import section_defaults
     from nssm.views.render import render_views
 

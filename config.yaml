@@ -190,6 +190,7 @@ refine_map:
   step: 4
   max_inv_increase: 0.25
   max_displacement: 0.25
+  area_normalize: true         # unit area before ZoomOut: a larger source collapsed its map (bench/results/refine_area_tosca_noniso.md)
   require_both_directions: true  # one direction rejected: ZoomOut went elsewhere, keep distill-map's maps
   final_check: true           # keep distill-map's maps where the refined ones lie far from the fuzzy matches
   final_check_max_ratio: 1.5

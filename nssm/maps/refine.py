@@ -55,7 +55,11 @@ class RefineParams:
     body landmarks' proximity fields (``guided`` only; where the pair shares landmarks); ``k_init``: eigenfunctions of the functional map read off our map; ``k_final``: after ZoomOut
     (``step`` per iteration); ``max_inv_increase``: largest allowed rise of the 3D inversion fraction
     over our map's; ``max_displacement``: largest allowed mean distance (sqrt(area) of B) between a
-    vertex's image under our map and under the refined one."""
+    vertex's image under our map and under the refined one; ``area_normalize``: both shapes scaled to unit
+    area before the spectral part, as pyFM's documentation loads meshes (``TriMesh(..., area_normalize=True)``).
+    Eigenfunctions are normalised by their own shape's mass matrix, so a source of 2.7 times its target's
+    area (TOSCA 8_gorilla_02 -> 8_man_06) has smaller spectral coordinates, and ZoomOut's nearest-neighbour
+    map collapsed onto a few hundred of the target's vertices (Acc 0.52; 0.11 on unit areas)."""
 
     start: str = "guided"
     guide_weight: float = 1.0
@@ -65,6 +69,7 @@ class RefineParams:
     step: int = 4
     max_inv_increase: float = 0.25
     max_displacement: float = 0.25
+    area_normalize: bool = True
 
     def __post_init__(self):
         if self.start not in STARTS:
@@ -173,10 +178,17 @@ def refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams = Ref
     t0 = time.perf_counter()
     VA, VB = np.asarray(VA, np.float64), np.asarray(VB, np.float64)
     FA, FB = np.asarray(FA, np.int64), np.asarray(FB, np.int64)
+    if params.area_normalize:  # the checks below are in sqrt(area) units and scale-free, so only ZoomOut changes
+        VA, VB = unit_area(VA, FA), unit_area(VB, FB)
     with seeded_default_rng(0):  # scipy's eigsh starts from an unseeded vector otherwise
         out = _refine_both(VA, FA, VB, FB, map_ab, map_ba, params, landmarks)
     out["seconds"] = time.perf_counter() - t0
     return out
+
+
+def unit_area(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """``V`` scaled about the origin to total area 1."""
+    return V / np.sqrt(face_areas(V, F).sum())
 
 
 def _refine_both(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams, landmarks=None) -> dict:

@@ -70,6 +70,21 @@ def test_zoomout_from_a_noisy_identity_recovers_the_identity():
     assert out["displacement_ab"] < 0.05
 
 
+@pytest.mark.parametrize("area_normalize", [True, False])
+def test_a_larger_source_is_refined_only_on_unit_areas(area_normalize):
+    """The ellipsoid 1.7 times larger (2.9 times the area) onto itself: its mass-normalised eigenfunctions
+    are 1.7 times smaller, so without area_normalize ZoomOut's nearest-neighbour map A -> B collapses onto a
+    fraction of B's vertices; scaled to unit area first, it is the identity."""
+    V, F = ellipsoid(3)
+    dense = vertex_map_to_dense(_scrambled_identity(V, F, 0.5), len(V), F)
+    out = refine_dense_maps(1.7 * V, F, V, F, dense, dense, RefineParams(area_normalize=area_normalize))
+    exact = np.mean(out["vertex_ab"] == np.arange(len(V)))
+    if area_normalize:
+        assert exact > 0.97 and out["accepted_ab"], exact
+    else:
+        assert exact < 0.5 and len(np.unique(out["vertex_ab"])) < 0.5 * len(V), exact
+
+
 def test_refinement_of_the_exact_map_keeps_it():
     V, F = ellipsoid(2)
     dense = identity_map(len(V), F)

@@ -903,6 +903,16 @@ properties:
           sqrt(area) of the target): ZoomOut then found another map than ours, not a refinement of it. With
           start guided, the accepted refinements of 13 FAUST pairs moved 0.02-0.19, about our map's own
           error there, and each was more accurate than our map (bench/results/refine_start_faust_r.md).
+      area_normalize:
+        type: boolean
+        default: true
+        description: >
+          Scale both shapes to unit area before ZoomOut (as pyFM's documentation loads meshes: TriMesh(...,
+          area_normalize=True)). Each eigenfunction is normalised by its shape's mass matrix, so without it a
+          source larger than its target has smaller spectral coordinates, and ZoomOut's nearest-neighbour map
+          collapses onto a few hundred target vertices: TOSCA 8_gorilla_02 -> 8_man_06 (2.7 times the area)
+          0.52 against 0.11 with it, and the check then rejected that direction on 40 of the 95 dev rows
+          (bench/results/refine_area_tosca_noniso.md). The checks are scale-free either way.
       require_both_directions:
         type: boolean
         default: true

@@ -206,6 +206,7 @@ refine_map:
   fourier_octaves: 0
   h_width: 128
   relayout_b: true
+  max_cone_move: 0.25         # a cone farther than this from B's stays put (a refined map sent an elbow to another limb)
   untangle: true
   outlier_every: 0
   outlier_fraction: 0.0

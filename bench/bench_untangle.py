@@ -42,7 +42,8 @@ def both_maps(results: Path, dataset: str, src: str, tgt: str):
                "accepted_ab": r.attrs["accepted_ab"], "accepted_ba": r.attrs["accepted_ba"]}
         matches = vertex_matches(ref["vertex_ab"], ref["vertex_ba"], a["faces"], b["faces"], ref["accepted_ab"],
                                  ref["accepted_ba"])
-        cut_b, cones, _ = relayout_b(a["vertices"], a["faces"], b["vertices"], b["faces"], art_a, art_b, ref, matches)
+        cut_b, cones, _ = relayout_b(a["vertices"], a["faces"], b["vertices"], b["faces"], art_a, art_b, ref, matches,
+                                     r.params.get("max_cone_move", float("inf")))
         if cones is None or not np.array_equal(cones, r["cones_b"]):
             raise SystemExit(f"{pair}: B's relayout does not reproduce the stored cones {r['cones_b'].tolist()}")
     h = stored_map_net(r)

@@ -255,6 +255,21 @@ def transferred_cones(cones_a, VA, vertex_ab, vertex_ba, use_ab: bool) -> np.nda
     return np.array([int(np.argmin(np.linalg.norm(images - VA[c], axis=1))) for c in cones_a], np.int64)
 
 
+def guarded_cones(moved, current, V_b, F_b, max_move: float) -> tuple[np.ndarray, list[str]]:
+    """B's cones for the new layout: each of ``moved`` (where the refined map puts A's cones) unless it lies
+    more than ``max_move`` sqrt(area(B)) (3D) from B's ``current`` cone, which is then kept. Returns the cones
+    ``(3,) int64`` and one note per kept cone. The refined map may be accurate on average and still send one
+    cone to another limb (TOSCA 8_gorilla_02 -> 8_man_06: the right elbow 0.63 sqrt(area) away, Acc 0.131 ->
+    0.216), and the cone loss would then pin the whole map there."""
+    moved, current = np.asarray(moved, np.int64), np.asarray(current, np.int64)
+    V_b = np.asarray(V_b, np.float64)
+    dist = np.linalg.norm(V_b[moved] - V_b[current], axis=1) / np.sqrt(face_areas(V_b, np.asarray(F_b, np.int64)).sum())
+    far = dist > max_move
+    notes = [f"cone {k} kept at {int(current[k])} (the refined image {int(moved[k])} lies {dist[k]:.3f} sqrt(area) "
+             f"away, more than {max_move:g})" for k in np.flatnonzero(far)]
+    return np.where(far, current, moved), notes
+
+
 def match_disagreement(VA, FA, VB, FB, maps: dict, matches: dict) -> float:
     """How far a pair of dense maps lies from the fuzzy matches, without ground truth: the median, over the
     matches in both directions, of the 3D distance between the image of a match's source (its nearest corner)

@@ -160,7 +160,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         octaves = params["fourier_octaves"]
         new_cut_b, new_cones_b, relayout_reason = None, None, "off (refine_map.relayout_b false)"
         if params["relayout_b"]:
-            new_cut_b, new_cones_b, relayout_reason = relayout_b(VA, FA, VB, FB, art_a, art_b, ref, matches)
+            new_cut_b, new_cones_b, relayout_reason = relayout_b(VA, FA, VB, FB, art_a, art_b, ref, matches,
+                                                                 params["max_cone_move"])
         relaid = new_cut_b is not None
         if relaid:  # a fresh h onto B's new layout, B's piecewise-linear surface (f_B fits the old one)
             cut_b, cones_b = new_cut_b, new_cones_b
@@ -230,21 +231,24 @@ def distill_maps(d, cut_a_path, cut_b_path, untangle: bool):
             cones_b)
 
 
-def relayout_b(VA, FA, VB, FB, art_a, art_b, ref: dict, matches: dict):
+def relayout_b(VA, FA, VB, FB, art_a, art_b, ref: dict, matches: dict, max_cone_move: float):
     """B cut and laid out again (cut-slim's settings) with its cones where the refined map puts A's:
     ``(CutSide, cones (3,), reason)``, or ``(None, None, reason)`` where that cannot be done. Where
     cut-slim guided B's cut by the fuzzy matches (``guide_b: matches``), the new cut follows the images
-    of A's cut paths under the refined correspondences ``matches`` instead."""
+    of A's cut paths under the refined correspondences ``matches`` instead. A moved cone farther than
+    ``max_cone_move`` from B's current one stays where it was (:func:`nssm.maps.refine.guarded_cones`)."""
     from nssm.maps.distill import cut_side
-    from nssm.maps.refine import transferred_cones
+    from nssm.maps.refine import guarded_cones, transferred_cones
     from nssm.param.cut import CutError, matched_cut_guide
     from nssm.param.slim import ParameterisationError
     from nssm.param.square import guide_kwargs, guided_square_layout, slim_kwargs
 
     cones_a = json.loads(art_a.attrs["cones"])
     cones = transferred_cones(cones_a, VA, ref["vertex_ab"], ref["vertex_ba"], bool(ref["accepted_ab"]))
+    cones, kept = guarded_cones(cones, json.loads(art_b.attrs["cones"]), VB, FB, max_cone_move)
+    kept_note = f"; {'; '.join(kept)}" if kept else ""
     if len(set(cones.tolist())) < len(cones):
-        return None, None, f"the refined map sends two of A's cones to one vertex of B ({cones.tolist()}): warm start"
+        return None, None, f"the refined map sends two of A's cones to one vertex of B ({cones.tolist()}){kept_note}: warm start"
     centre, guide, how = int(art_b.attrs["centre"]), None, ""
     if art_b.params.get("guide_b", "none") == "matches":
         guide = matched_cut_guide(VA, FA, cones_a, centre, matches, VB, FB, **guide_kwargs(art_b.params))
@@ -252,13 +256,13 @@ def relayout_b(VA, FA, VB, FB, art_a, art_b, ref: dict, matches: dict):
     try:
         arrays, _, report, chosen = guided_square_layout(VB, FB, cones, centre, guide, slim_kwargs(art_b.params))
     except (CutError, ParameterisationError) as e:
-        return None, None, f"B could not be laid out with the moved cones {cones.tolist()} ({e}): warm start"
+        return None, None, f"B could not be laid out with the moved cones {cones.tolist()} ({e}){kept_note}: warm start"
     if guide is not None and chosen != "matches":
         how = ", along shortest paths (the guided cut failed)"
     side = cut_side(arrays)
-    log.info("refine-map: B laid out again with cones %s (were %s)%s, %d flipped", cones.tolist(),
-             art_b.attrs["cones"], how, report["n_flipped"])
-    return side, cones, f"B laid out again with cones {cones.tolist()}{how} ({report['n_flipped']} flipped)"
+    log.info("refine-map: B laid out again with cones %s (were %s)%s, %d flipped%s", cones.tolist(),
+             art_b.attrs["cones"], how, report["n_flipped"], kept_note)
+    return side, cones, f"B laid out again with cones {cones.tolist()}{how} ({report['n_flipped']} flipped){kept_note}"
 
 
 def shared_landmark_fields(features_a, features_b, n_a: int, n_b: int):

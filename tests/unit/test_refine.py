@@ -150,6 +150,24 @@ def test_cones_follow_the_refined_map():
     np.testing.assert_array_equal(transferred_cones(cones, V, shift, inverse, use_ab=False), shift[cones])
 
 
+def test_a_cone_sent_far_from_bs_own_stays_where_it_was():
+    from nssm.maps.refine import guarded_cones
+
+    from nssm.geometry.triangles import face_areas
+
+    V, F = icosphere(3)  # about the unit sphere: sqrt(area) about sqrt(4 pi) = 3.54
+    current = np.array([int(np.argmax(V[:, 0])), int(np.argmax(V[:, 1])), int(np.argmax(V[:, 2]))])
+    near = int(np.argsort(np.linalg.norm(V - V[current[0]], axis=1))[1])  # a neighbour: ~0.04 sqrt(area)
+    opposite = int(np.argmin(V[:, 1]))  # the antipode of cone 1: 2 / 3.54 = 0.56 sqrt(area) away
+    apart = np.linalg.norm(V[opposite] - V[current[1]]) / np.sqrt(face_areas(V, F).sum())
+    cones, notes = guarded_cones([near, opposite, current[2]], current, V, F, max_move=0.25)
+    np.testing.assert_array_equal(cones, [near, current[1], current[2]])
+    assert len(notes) == 1 and notes[0].startswith("cone 1 kept") and f"{apart:.3f}" in notes[0]
+    unguarded, notes = guarded_cones([near, opposite, current[2]], current, V, F, max_move=1.0)
+    np.testing.assert_array_equal(unguarded, [near, opposite, current[2]])
+    assert notes == []
+
+
 def dense_maps(vertex_ab, vertex_ba, FA, FB, n_a, n_b):
     face_ab, bary_ab = vertex_map_to_dense(vertex_ab, n_b, FB)
     face_ba, bary_ba = vertex_map_to_dense(vertex_ba, n_a, FA)

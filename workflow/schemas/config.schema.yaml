@@ -1041,6 +1041,17 @@ properties:
           layout, better on 6 pairs of 8, worse by 0.002 and 0.005 on 2 (bench/results/quality_faust_r.md and
           quality_faust_r_no_relayout.md). false: warm-start h on cut-slim's layout of B. Where the moved cones
           cannot be cut (two coincide), the warm start is used and the artifact says why.
+      max_cone_move:
+        type: number
+        minimum: 0
+        default: 0.25
+        description: >
+          relayout_b - a cone of B moves to the refined image of A's cone only where that lies within this
+          distance (3D, in sqrt(area(B))) of B's current cone; farther, the cone stays (the artifact's
+          relayout_reason says which). A refined map can be accurate on average and still send one cone to
+          another limb: TOSCA 8_gorilla_02 -> 8_man_06 and -> 8_woman_01 moved the right elbow 0.63 and 0.67,
+          every other cone of eight tune rows moved at most 0.19, and those two maps went from 0.131 to 0.216
+          and 0.302 (bench/results/quality_tosca_noniso_area_normalize.md). 0.25 is max_displacement's value.
       untangle:
         type: boolean
         default: true

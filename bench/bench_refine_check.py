@@ -27,6 +27,8 @@ def main():
     parser.add_argument("--dataset", required=True)
     parser.add_argument("--pairs", required=True, help="src:tgt,src:tgt,...")
     parser.add_argument("--starts", nargs="+", default=["guided", "our_map"], help="refine_map.start values")
+    parser.add_argument("--area-normalize", choices=["on", "off", "both"], default="on",
+                        help="refine_map.area_normalize per column: on (the default's), off, or both side by side")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
 
@@ -40,6 +42,7 @@ def main():
     from nssm.config import stage_params, validate_config
     from nssm.evaluation.evaluate import load_ground_truth
     from nssm.config import typed_params
+    from nssm.geometry.triangles import face_areas
     from nssm.maps.refine import RefineParams, accept_refinement, refine_dense_maps
 
     cfg = validate_config(yaml.safe_load((REPO / "config.yaml").read_text()))
@@ -53,8 +56,18 @@ def main():
              "displacement (mean distance between the images under our map and ZoomOut's / sqrt(area)) and the "
              f"check's decision with config.yaml's thresholds (max_inv_increase {checked.max_inv_increase}, "
              f"max_displacement {checked.max_displacement}).", ""]
-    head = ["pair", "ours (distill-map)"] + [f"{s} (unchecked)" for s in args.starts] + ["zoomout baseline"]
-    head += [f"{s}: displacement, check" for s in args.starts]
+    areas = {"on": [True], "off": [False], "both": [False, True]}[args.area_normalize]
+    variants = [(s, a) for s in args.starts for a in areas]
+
+    def label(start, area):
+        return start + ("" if args.area_normalize == "on" else (", unit areas" if area else ", raw areas"))
+
+    if args.area_normalize != "on":
+        lines[-2] += (" Unit areas: both shapes scaled to area 1 before ZoomOut (refine_map.area_normalize, the "
+                      "default); raw: as given. Area ratio: area(A) / area(B).")
+    head = ["pair"] + (["area ratio"] if args.area_normalize != "on" else []) + ["ours (distill-map)"]
+    head += [f"{label(*v)} (unchecked)" for v in variants] + ["zoomout baseline"]
+    head += [f"{label(*v)}: displacement, check" for v in variants]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     base = args.results / args.dataset
     for pair in args.pairs.split(","):
@@ -71,9 +84,9 @@ def main():
             return metrics.accuracy(VB, FB, dense, truth.x, truth.y, truth.y_sym, solver=solver).acc
 
         accs, checks = [], []
-        for start in args.starts:
+        for start, area in variants:
             free = refine_dense_maps(VA, FA, VB, FB, mab, mba, dataclasses.replace(
-                checked, start=start, max_inv_increase=1e9, max_displacement=1e9))
+                checked, start=start, area_normalize=area, max_inv_increase=1e9, max_displacement=1e9))
             _, reason = accept_refinement(free["inv_ab_before"], free["inv_ab_after"], free["displacement_ab"], checked)
             accs.append(f"{acc(metrics.vertex_map_to_dense(free['vertex_ab'], len(VB), FB)):.4f}")
             checks.append(f"{free['displacement_ab']:.3f}, {reason}")
@@ -82,7 +95,8 @@ def main():
         if zo_path.exists():
             z = read_artifact(zo_path, "baseline-zoomout")
             zo = f"{acc((z['map_ab_face'], z['map_ab_bary'])):.4f}"
-        lines.append("| " + " | ".join([f"{src} -> {tgt}", f"{acc(mab):.4f}", *accs, zo, *checks]) + " |")
+        ratio = [f"{face_areas(VA, FA).sum() / face_areas(VB, FB).sum():.2f}"] if args.area_normalize != "on" else []
+        lines.append("| " + " | ".join([f"{src} -> {tgt}", *ratio, f"{acc(mab):.4f}", *accs, zo, *checks]) + " |")
         print(lines[-1], flush=True)
     publish(lines, args.out)
 

@@ -911,8 +911,10 @@ properties:
           area_normalize=True)). Each eigenfunction is normalised by its shape's mass matrix, so without it a
           source larger than its target has smaller spectral coordinates, and ZoomOut's nearest-neighbour map
           collapses onto a few hundred target vertices: TOSCA 8_gorilla_02 -> 8_man_06 (2.7 times the area)
-          0.52 against 0.11 with it, and the check then rejected that direction on 40 of the 95 dev rows
-          (bench/results/refine_area_tosca_noniso.md). The checks are scale-free either way.
+          0.52 against 0.11 with it (bench/results/refine_area_tosca_noniso.md). Without it the check rejected
+          ZoomOut's A -> B direction on 31 of 61 TOSCA dev rows, all with gorilla_02, 03 or 04 as the source
+          (areas 1.6-2.7; most of the people 0.45-0.87), so they kept distill-map's maps (bench/results/quality_tosca_noniso_area_normalize.md). The checks are
+          scale-free either way.
       require_both_directions:
         type: boolean
         default: true

@@ -216,6 +216,7 @@ evaluate:
   symmetric: true
   curve_max: 0.5
   curve_steps: 101
+  bij_max_vertices: 6000   # Bij on a seeded random subset of this many vertices of A where A has more (0 = all)
 
 baseline_icp:
   use_alignment: true

@@ -79,7 +79,8 @@ def evaluate_maps(VA, FA, VB, FB, map_ab, map_ba, truth: GroundTruth, params: di
     solver_b = GeodesicSolver(VB, FB, t_coef=metrics.T_COEF)
     use_sym = params["symmetric"] and truth.y_sym is not None
     acc = metrics.accuracy(VB, FB, map_ab, truth.x, truth.y, truth.y_sym if use_sym else None, solver=solver_b)
-    bij = metrics.bijectivity(VA, FA, FB, map_ab, map_ba)
+    bij_vertices = metrics.bijectivity_sample(len(VA), params["bij_max_vertices"])
+    bij = metrics.bijectivity(VA, FA, FB, map_ab, map_ba, vertices=bij_vertices)
     inv = metrics.inversions(FA, VB, FB, map_ab)
     thresholds = np.linspace(0.0, params["curve_max"], params["curve_steps"])
     arrays = {
@@ -91,6 +92,8 @@ def evaluate_maps(VA, FA, VB, FB, map_ab, map_ba, truth: GroundTruth, params: di
         "bij_errors": bij.errors,
         "flipped": np.asarray(inv.flipped, dtype=bool),
     }
+    if bij_vertices is not None:
+        arrays["bij_vertices"] = bij_vertices
     if use_sym:
         arrays["errors_sym"] = acc.errors_tolerant
         arrays["curve_sym"] = metrics.cumulative_curve(acc.errors_tolerant, thresholds)
@@ -101,6 +104,7 @@ def evaluate_maps(VA, FA, VB, FB, map_ab, map_ba, truth: GroundTruth, params: di
         "inv": float(inv.inv),
         "n_gt_rows": int(len(truth.x)),
         "n_gt_rows_dropped": truth.n_dropped,
+        "n_bij_vertices": int(len(bij.vertices)),
     }
     if truth.shrec19_track:  # the track's own normalisation, beside our sqrt(area) one
         attrs["acc_shrec19_track"] = float(metrics.shrec19_track_errors(VB, FB, map_ab, truth.x, truth.y).mean())

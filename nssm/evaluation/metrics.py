@@ -222,6 +222,19 @@ def accuracy(
     )
 
 
+def bijectivity_sample(n_vertices: int, max_vertices: int, seed: int = 0) -> np.ndarray | None:
+    """The source vertices Bij is evaluated on: ``None`` (all of them) when ``n_vertices <= max_vertices`` or
+    ``max_vertices`` is 0, else a seeded uniform random subset of ``max_vertices`` ids, sorted ``(k,) int64``.
+
+    Bij is a mean over vertices, so a uniform subset estimates it without bias; what it saves is one
+    geodesic solve per vertex (~25 ms each on a 52k-vertex SHREC'19 scan: 22 minutes for all of them).
+    """
+    if max_vertices <= 0 or n_vertices <= max_vertices:
+        return None
+    chosen = np.random.default_rng(seed).choice(n_vertices, size=max_vertices, replace=False)
+    return np.sort(chosen).astype(np.int64)
+
+
 @dataclass(frozen=True)
 class BijectivityResult:
     """Round-trip errors A→B→A: ``errors (k,)`` per evaluated source vertex ``vertices (k,)``,

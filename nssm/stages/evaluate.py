@@ -43,7 +43,10 @@ LAYOUTS = (
             Field("curve_thresholds", "float64", ("t",), "error thresholds of the cumulative curves"),
             Field("curve", "float64", ("t",), "fraction of rows with direct error <= threshold"),
             Field("curve_sym", "float64", ("t",), "the same for the symmetry-tolerant error", True),
-            Field("bij_errors", "float64", ("n_a",), "distance of each vertex of A to its image after A->B->A"),
+            Field("bij_errors", "float64", ("n_bij",), "distance of each evaluated vertex of A (all of them, or "
+                  "bij_vertices) to its image after A->B->A"),
+            Field("bij_vertices", "int64", ("n_bij",), "the vertices of A Bij was evaluated on, where A has more than "
+                  "evaluate.bij_max_vertices (a seeded uniform random subset); absent when all were", True),
             Field("flipped", "bool", ("m_a",), "mapped faces of A whose orientation disagrees with B's surface"),
         ),
         attrs=(
@@ -58,6 +61,7 @@ LAYOUTS = (
              "Dijkstra distance / per-pair diameter estimate; metrics.shrec19_track_errors)"),
             ("n_gt_rows", "ground-truth rows evaluated"),
             ("n_gt_rows_dropped", "rows dropped because intake removed one of their vertices"),
+            ("n_bij_vertices", "vertices of A Bij was evaluated on (absent in artifacts written before 2026-12-24: all)"),
         ),
     ),
 )

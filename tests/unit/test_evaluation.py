@@ -28,6 +28,12 @@ def test_identity_on_a_faust_shape_scores_zero(shared_data, tmp_path):
     assert out["attrs"]["acc"] == pytest.approx(0.0, abs=1e-9) and out["attrs"]["acc_sym"] == pytest.approx(0.0, abs=1e-9)
     assert out["attrs"]["bij"] == pytest.approx(0.0, abs=1e-6) and out["attrs"]["inv"] == 0.0
     assert out["arrays"]["curve"][0] == 1.0
+    assert out["attrs"]["n_bij_vertices"] == len(a["vertices"]) and "bij_vertices" not in out["arrays"]
+    # above bij_max_vertices, Bij is measured on a recorded subset of A's vertices
+    part = evaluate_maps(a["vertices"], a["faces"], a["vertices"], a["faces"], ident, ident, truth,
+                         {**PARAMS, "bij_max_vertices": 800})
+    assert part["attrs"]["n_bij_vertices"] == 800 and part["arrays"]["bij_vertices"].shape == (800,)
+    assert part["arrays"]["bij_errors"].shape == (800,) and part["attrs"]["bij"] == pytest.approx(0.0, abs=1e-6)
 
 
 def test_rows_of_removed_vertices_are_dropped_and_counted(shared_data, tmp_path):

@@ -122,6 +122,25 @@ def test_rotation_accuracy_and_bijectivity_match_analytic(sphere):
     assert M.inversions(F, V, F, rotated).inv == 0.0
 
 
+def test_bij_on_a_random_subset_estimates_the_whole_mean(sphere):
+    """A rotation about z moves vertices by an angle that grows towards the equator; a third of the vertices,
+    chosen by the seeded sample, gives the mean of all of them within a few percent."""
+    V, F = sphere
+    assert M.bijectivity_sample(len(V), 642) is None and M.bijectivity_sample(len(V), 0) is None
+    subset = M.bijectivity_sample(len(V), 214)
+    assert len(subset) == 214 and np.array_equal(subset, np.unique(subset)) and subset.max() < len(V)
+    assert np.array_equal(subset, M.bijectivity_sample(len(V), 214))  # the same vertices every run
+    theta = 0.3
+    R = np.array([[np.cos(theta), -np.sin(theta), 0], [np.sin(theta), np.cos(theta), 0], [0, 0, 1]])
+    rotated = M.project_to_surface(V, F, V @ R.T)
+    ident = M.identity_map(len(V), F)
+    whole = M.bijectivity(V, F, F, rotated, ident)
+    part = M.bijectivity(V, F, F, rotated, ident, vertices=subset)
+    assert whole.errors.std() > 0.2 * whole.bij  # the errors differ from vertex to vertex
+    assert np.array_equal(part.vertices, subset) and np.allclose(part.errors, whole.errors[subset])
+    assert part.bij == pytest.approx(whole.bij, rel=0.05)
+
+
 def test_fold_flips_the_folded_half(sphere):
     """(x, y, z) → (x, y, |z|) reflects the lower half onto the upper: those triangles are flipped."""
     V, F = sphere

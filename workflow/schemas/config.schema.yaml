@@ -1099,6 +1099,14 @@ properties:
         minimum: 2
         default: 101
         description: Thresholds of the cumulative curve.
+      bij_max_vertices:
+        type: integer
+        minimum: 0
+        default: 6000
+        description: >
+          Bij is evaluated on all vertices of A up to this many, else on a seeded uniform random subset of this
+          many (recorded as bij_vertices): one geodesic solve per vertex made a 52k-vertex SHREC'19 scan take
+          22 minutes per method. FAUST and TOSCA (at most 5004 vertices) are evaluated whole. 0 = always all.
 
   baseline_icp:
     type: object

@@ -5,7 +5,7 @@
 run: toy
 results: results
 device: auto   # where the training loops and the dinov2 backend run: auto (a CUDA GPU where one is seen, else the CPU), cpu, cuda[:N]
-baselines: [zoomout, zoomout_paper, icp, bim]   # zoomout: pyFM's README setting; zoomout_paper: the paper's; bim only where the dataset ships its results (tosca_noniso, shrec07)
+baselines: [zoomout, zoomout_unit, zoomout_paper, icp, bim]   # zoomout: pyFM's README setting (zoomout_unit: at unit areas); zoomout_paper: the paper's; bim only where the dataset ships its results (tosca_noniso, shrec07)
 
 datasets:
   toy:

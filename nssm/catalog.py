@@ -87,9 +87,12 @@ METHODS = (
     Method("nssm_distill", "distill-map", "distill-map.h5", True, _OUR_CHAIN, seconds=PAIR_STEPS),
     Method("nssm_zoomout", "refine-map", "refine-map.h5", True, _OUR_CHAIN + ("refine-map",),
            seconds=PAIR_STEPS + ("refine-map",), vertex_fields=("zoomout_vertex_ab", "zoomout_vertex_ba")),
-    # zoomout: pyFM's README quick start (the strongest setting); zoomout_paper: as the NSSM paper ran it
+    # zoomout: pyFM's README quick start; zoomout_unit: the same at unit areas (the stronger of the two depends on
+    # the dataset); zoomout_paper: as the NSSM paper ran it
     Method("zoomout", "baseline-zoomout", "baseline-zoomout.h5", False, ("baseline-zoomout",), ("intake",),
            ("baseline-zoomout",)),
+    Method("zoomout_unit", "baseline-zoomout", "baseline-zoomout_unit.h5", False, ("baseline-zoomout_unit",),
+           ("intake",), ("baseline-zoomout_unit",)),
     Method("zoomout_paper", "baseline-zoomout", "baseline-zoomout_paper.h5", False, ("baseline-zoomout_paper",),
            ("intake",), ("baseline-zoomout_paper",)),
     Method("icp", "baseline-icp", "baseline-icp.h5", False, ("align", "baseline-icp"), seconds=("baseline-icp",)),

@@ -124,7 +124,7 @@ def guided_zoomout(V_src, F_src, V_tgt, F_tgt, pullback: sp.csr_matrix, params: 
 
     from nssm.baselines.zoomout import ZOOMOUT_PRESETS
 
-    pre, fit, zoom = ZOOMOUT_PRESETS["readme"]
+    pre, fit, zoom, _ = ZOOMOUT_PRESETS["readme"]  # the shapes are scaled here (refine_map.area_normalize)
     # a small mesh has fewer eigenpairs than the preset asks for: fewer processed, fewer ZoomOut steps
     k_max = min(pre["k_process"], len(V_src) - 2, len(V_tgt) - 2)
     pre = dict(pre, k_process=k_max, k_descr=min(128, k_max))

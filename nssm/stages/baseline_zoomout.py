@@ -1,7 +1,8 @@
 """baseline-zoomout (per pair): the ZoomOut baseline (pyFM), A -> B and B -> A, as dense maps that
 the evaluate stage scores exactly like ours. ``--preset readme`` (method zoomout): pyFM's README quick
-start, 30x30 with the orientation term, ZoomOut to 100; ``--preset paper`` (method zoomout_paper): the
-NSSM paper's setting, a WKS-fitted 4x4 map refined to 50x50 (nssm/baselines/zoomout.py has both).
+start, 30x30 with the orientation term, ZoomOut to 100; ``--preset readme_unit`` (method zoomout_unit): the
+same on both shapes scaled to unit area; ``--preset paper`` (method zoomout_paper): the NSSM paper's
+setting, a WKS-fitted 4x4 map refined to 50x50 (nssm/baselines/zoomout.py has all three).
 """
 
 from __future__ import annotations
@@ -17,7 +18,9 @@ log = logging.getLogger(__name__)
 
 SPEC = StageSpec(
     id="baseline-zoomout", section=None, inputs={"intake_a": "intake artifact of A", "intake_b": "intake artifact of B"}, outputs={"out": "baseline-zoomout artifact (.h5)"},
-    options=(Option("--preset", choices=["readme", "paper"], default="readme", help="readme: pyFM's quick start (method zoomout); paper: the NSSM paper's setting (zoomout_paper)"),),
+    options=(Option("--preset", choices=["readme", "readme_unit", "paper"], default="readme",
+                    help="readme: pyFM's quick start (method zoomout); readme_unit: the same at unit areas "
+                         "(zoomout_unit); paper: the NSSM paper's setting (zoomout_paper)"),),
     doc=__doc__,
 )
 
@@ -27,12 +30,13 @@ LAYOUTS = (
         doc=(
             "One per pair and preset, both directions. ZoomOut (pyFM). `baseline-zoomout.h5` (method zoomout, preset "
             "readme): pyFM's README quick start, 30x30 fitted with the orientation term, ZoomOut to 100. "
+            "`baseline-zoomout_unit.h5` (method zoomout_unit, preset readme_unit): the same on both shapes scaled to unit area. "
             "`baseline-zoomout_paper.h5` (method zoomout_paper, preset paper): WKS-fitted 4x4 refined to 50x50."
         ),
         fields=DENSE_MAP_FIELDS,
         attrs=(("seconds_ab", "time of the A->B map"), ("seconds_ba", "time of the B->A map"),
-               ("preset", "readme or paper (nssm.baselines.zoomout.ZOOMOUT_PRESETS)"),
-               ("configuration_json", "the preset's preprocess, fit and zoomout_refine arguments")),
+               ("preset", "readme, readme_unit or paper (nssm.baselines.zoomout.ZOOMOUT_PRESETS)"),
+               ("configuration_json", "the preset's preprocess, fit and zoomout_refine arguments, then TriMesh's")),
     ),
 )
 

@@ -23,8 +23,8 @@ PER_SHAPE = {"intake", "render_views", "vit_features"}
 PER_PAIR = {"align", "lift_matches", "cone_selection", "overfit", "distill_map", "refine_map", "baseline_icp"}
 BASELINES = {"baseline_zoomout", "baseline_icp"}  # not needed by `demo`
 # ours (nssm = refine-map's map, nssm_distill = distill-map's, nssm_zoomout = refine-map's ZoomOut vertex map)
-# and the baselines zoomout, zoomout_paper, icp
-EVALUATIONS = 6
+# and the baselines zoomout, zoomout_unit, zoomout_paper, icp
+EVALUATIONS = 7
 
 
 def snakemake(*args, cwd=REPO, check=True):
@@ -63,7 +63,7 @@ def test_dry_run_lists_every_job_of_the_toy_pair(repo):
     jobs = planned_jobs(*repo, "all")
     assert {k: jobs[k] for k in PER_SHAPE} == {k: 2 for k in PER_SHAPE}
     assert {k: jobs[k] for k in PER_PAIR} == {k: 1 for k in PER_PAIR}
-    assert jobs["baseline_zoomout"] == 2  # the README's setting and the paper's
+    assert jobs["baseline_zoomout"] == 3  # the README's setting, the same at unit areas, and the paper's
     assert jobs["cut_slim"] == 2 and jobs["evaluate"] == EVALUATIONS
     assert "baseline_bim" not in jobs  # the toy dataset ships no BIM results
 
@@ -79,7 +79,7 @@ def test_bim_is_in_the_dag_only_where_the_dataset_ships_its_maps(shared_data, re
     jobs = planned_jobs(*repo, "report", "--config", "run=tosca_noniso")
     assert jobs["baseline_bim"] == 95 and jobs["evaluate"] == (EVALUATIONS + 1) * 95 and jobs["report"] == 1
     jobs = planned_jobs(*repo, "baselines", "--config", "run=shrec07")  # SHREC'07 ships errors only: read by the report
-    assert "baseline_bim" not in jobs and jobs["evaluate"] == 3 * 17  # zoomout, zoomout_paper, icp
+    assert "baseline_bim" not in jobs and jobs["evaluate"] == 4 * 17  # zoomout, zoomout_unit, zoomout_paper, icp
 
 
 def test_refinement_can_be_switched_off(repo):
@@ -93,7 +93,7 @@ def test_own_meshes_are_mapped_and_exported_never_evaluated(repo):
     assert "evaluate" not in jobs and not [rule for rule in jobs if rule.startswith("baseline_")]
     # `all` exports the maps of a dataset without ground truth and evaluates the others
     jobs = planned_jobs(*repo, "all", "--config", "run=mine,toy")
-    assert jobs["export_map"] == 1 and jobs["evaluate"] == EVALUATIONS and jobs["baseline_zoomout"] == 2
+    assert jobs["export_map"] == 1 and jobs["evaluate"] == EVALUATIONS and jobs["baseline_zoomout"] == 3
     jobs = planned_jobs(*repo, "maps", "--config", "run=mine", "refine_map={enabled: false}")
     assert jobs["export_map"] == 1 and "refine_map" not in jobs  # then the final map is distill-map's
 

@@ -10,8 +10,8 @@ wildcard_constraints:
     method="|".join(catalog.METHOD_BY_NAME),
 
 
-# zoomout: pyFM's README quick start (the strongest setting); zoomout_paper: as the NSSM paper ran it.
-# The method name is the file name: baseline-zoomout.h5, baseline-zoomout_paper.h5.
+# zoomout: pyFM's README quick start; zoomout_unit: the same at unit areas; zoomout_paper: as the NSSM paper ran it.
+# The method name is the file name: baseline-zoomout.h5, baseline-zoomout_unit.h5, baseline-zoomout_paper.h5.
 from nssm.baselines.zoomout import ZOOMOUT_METHODS
 
 
@@ -22,7 +22,7 @@ rule baseline_zoomout:
     output:
         artifact=f"{PAIR_DIR}/baseline-zoomout{{variant}}.h5",
     wildcard_constraints:
-        variant="|_paper",
+        variant="|_unit|_paper",
     params:
         **stage("baseline-zoomout"),
         preset=lambda wildcards: ZOOMOUT_METHODS[f"zoomout{wildcards.variant}"],

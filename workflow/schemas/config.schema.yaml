@@ -58,12 +58,13 @@ properties:
       `device`). `cuda` without a GPU is an error that says so.
   baselines:
     type: array
-    items: {type: string, enum: [zoomout, zoomout_paper, icp, bim]}
-    default: [zoomout, zoomout_paper, icp, bim]
+    items: {type: string, enum: [zoomout, zoomout_unit, zoomout_paper, icp, bim]}
+    default: [zoomout, zoomout_unit, zoomout_paper, icp, bim]
     description: >
       Baselines computed and evaluated beside nssm by `rule all`, `rule baselines`, `bench` and `report`:
       zoomout (ZoomOut from pyFM as its README's quick start runs it: 30x30 with the orientation term, ZoomOut
-      to 100), zoomout_paper (ZoomOut as the NSSM paper ran it: 4x4, no orientation term, to 50), icp (nearest neighbour after our alignment and rigid ICP), bim (Blended
+      to 100), zoomout_unit (the same on both shapes scaled to unit area, as pyFM's examples load meshes; stronger
+      where the two areas differ, e.g. TOSCA's gorillas and people), zoomout_paper (ZoomOut as the NSSM paper ran it: 4x4, no orientation term, to 50), icp (nearest neighbour after our alignment and rigid ICP), bim (Blended
       Intrinsic Maps from the results stored with a dataset; only where the dataset ships them, i.e.
       tosca_noniso's dense maps, scored like the others, and shrec07's per-landmark errors, shown in the
       report; skipped for the other datasets). Their maps are scored by the same evaluate stage.

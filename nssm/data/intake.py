@@ -263,9 +263,11 @@ def stand_up_a_person(result: IntakeResult, params: dict, repo=None, threads: in
     if found["tilt_deg"] <= params["upright_min_tilt_deg"]:
         log.info("upright: the body's axis is %.0f degrees from up: left as it is", found["tilt_deg"])
         return result, attrs
+    settled = any("intake.up_axis" in text for text in result.warnings)
     log.warning("upright: the body's axis %s is %.0f degrees from up (more than intake.upright_min_tilt_deg %g): "
-                "the shape is turned to stand the person up", np.round(axis, 2).tolist(), found["tilt_deg"],
-                params["upright_min_tilt_deg"])
+                "the shape is turned to stand the person up%s", np.round(axis, 2).tolist(), found["tilt_deg"],
+                params["upright_min_tilt_deg"],
+                " (this settles the warning above about the configured up axis: nothing to set)" if settled else "")
     attrs["upright_turned"] = True
     return stand_upright(result, axis), attrs
 

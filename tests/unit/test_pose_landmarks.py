@@ -194,7 +194,7 @@ def test_a_person_lying_down_is_found_with_turned_crops(faust_landmarks, shared_
     assert np.median(errors) < 0.06, errors
 
 
-def test_a_person_lying_down_is_stood_up_and_a_standing_one_left(shared_data, tmp_path):
+def test_a_person_lying_down_is_stood_up_and_a_standing_one_left(shared_data, tmp_path, caplog):
     """intake.upright on FAUST's tr_reg_000 laid on its side (head along +X): the pose model's body axis points
     along +X, so the stage turns the scan, and the turned scan's body axis is near +Y (its landmarks are found
     upright); the standing scan is left as it is, bit for bit, and a toy creature (no person) too."""
@@ -220,6 +220,8 @@ def test_a_person_lying_down_is_stood_up_and_a_standing_one_left(shared_data, tm
             art[name, rule] = read_artifact(tmp_path / f"{name}-{rule}.h5", "intake")
     lying = art["lying", "pose"].attrs
     assert lying["upright_turned"] and lying["upright_tilt_deg"] > 75
+    # lying along +X, it drew intake's warning about the configured up axis; the turn says that is settled
+    assert "the configured up axis +Y spans" in caplog.text and "settles the warning above" in caplog.text
     assert np.array(json.loads(lying["upright_axis_json"])) @ [1.0, 0.0, 0.0] > 0.9
     stood = body_axis(art["lying", "pose"]["vertices"], art["lying", "pose"]["faces"], PoseLandmarker(MODEL), 8)
     assert stood["tilt_deg"] < 15, stood

@@ -1,6 +1,6 @@
 """Baselines a user could pick instead of nssm, producing maps in our dense-map format.
 
-ZoomOut (Melzi et al. 2019) through pyFM, in two configurations:
+ZoomOut (Melzi et al. 2019) through pyFM, in three configurations:
 
 * ``zoomout`` (preset ``readme``): pyFM's README quick start, the strongest setting a user would run:
   100 WKS descriptors (every second one kept), 200 eigenpairs processed, a 30x30 functional map fitted

@@ -409,6 +409,7 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
 def identity_h_accuracy(toy, pair) -> float:
     """Acc of the untrained map (h = identity) through the pair's two layouts: what distillation must beat."""
     from nssm.maps.distill import MapNet, extract_maps, read_cut_side
+    from nssm.config import section_defaults
     from nssm.evaluation.evaluate import evaluate_maps, load_ground_truth
 
     def side(name):
@@ -419,7 +420,7 @@ def identity_h_accuracy(toy, pair) -> float:
     maps = extract_maps(MapNet(), side("A"), side("B"), len(a["vertices"]), len(b["vertices"]))
     truth = load_ground_truth("toy", REPO / "data" / "toy", "creature_A", "creature_B", a, b)
     result = evaluate_maps(a["vertices"], a["faces"], b["vertices"], b["faces"], (maps["map_ab_face"], maps["map_ab_bary"]),
-                           (maps["map_ba_face"], maps["map_ba_bary"]), truth, {"symmetric": True, "curve_max": 0.5, "curve_steps": 11})
+                           (maps["map_ba_face"], maps["map_ba_bary"]), truth, {**section_defaults("evaluate"), "curve_steps": 11})
     return result["attrs"]["acc"]
 
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from benchlib import command_line, commit, publish
 
-CELL = re.compile(r"^([0-9.]+) \(([0-9.]+)\)$")
+CELL = re.compile(r"^([0-9.]+) \(([0-9.]+|-)\)$")  # "-": no symmetric ground truth (SHREC'19)
 
 
 def per_pair(path: Path) -> tuple[list[str], dict[int, dict]]:
@@ -47,7 +47,7 @@ def per_pair(path: Path) -> tuple[list[str], dict[int, dict]]:
         for m, cell in zip(methods, cells[3:]):
             got = CELL.match(cell)
             if got:
-                entry[m] = (float(got[1]), float(got[2]))
+                entry[m] = (float(got[1]), float("nan") if got[2] == "-" else float(got[2]))
         rows[int(cells[0])] = entry
     return methods, rows
 
@@ -60,7 +60,10 @@ def summary(rows: dict[int, dict], methods: list[str]) -> list[str]:
             lines.append(f"| {m} | 0/{len(rows)} | | | | |")
             continue
         acc, sym = got[:, 0], got[:, 1]
-        lines.append(f"| {m} | {len(got)}/{len(rows)} | {acc.mean():.3f} | {np.median(acc):.3f} | {sym.mean():.3f} "
+        if np.isnan(sym).all():  # no symmetric ground truth: no Acc_sym, no swap count
+            lines.append(f"| {m} | {len(got)}/{len(rows)} | {acc.mean():.3f} | {np.median(acc):.3f} | - | - |")
+            continue
+        lines.append(f"| {m} | {len(got)}/{len(rows)} | {acc.mean():.3f} | {np.median(acc):.3f} | {np.nanmean(sym):.3f} "
                      f"| {int(np.sum(acc > 2 * sym))} |")
     return lines
 
@@ -104,7 +107,8 @@ def main():
     lines += ["", "## per pair", "", "| row | half | pair | " + " | ".join(f"{m} Acc (sym)" for m in methods) + " |",
               "|---|---|---|" + "---|" * len(methods)]
     for row, entry in merged.items():
-        cells = [f"{entry[m][0]:.3f} ({entry[m][1]:.3f})" if m in entry else "-" for m in methods]
+        cells = [f"{entry[m][0]:.3f} ({'-' if np.isnan(entry[m][1]) else format(entry[m][1], '.3f')})" if m in entry
+                 else "-" for m in methods]
         lines.append(f"| {row} | {entry['half']} | {entry['pair']} | " + " | ".join(cells) + " |")
     publish(lines, args.out)
 

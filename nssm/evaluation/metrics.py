@@ -109,8 +109,9 @@ def project_to_surface(V: np.ndarray, F: np.ndarray, P: np.ndarray):
     return face, _barycentric(closest, tri[:, 0], tri[:, 1], tri[:, 2])
 
 
-def compose_maps(V_a, F_a, F_b, map_ab, map_ba, mode: str = "project"):
-    """The round trip A→B→A as a dense map A→A ``(face (n_A,) int64, bary (n_A,3) float64)``.
+def compose_maps(V_a, F_a, F_b, map_ab, map_ba, mode: str = "project", rows: np.ndarray | None = None):
+    """The round trip A→B→A as a dense map A→A ``(face (n_A,) int64, bary (n_A,3) float64)``; with ``rows``
+    (vertex ids of A), only theirs, in that order ``(k,)`` / ``(k,3)``.
 
     ``map_ab`` is a dense map A→B (rows: vertices of A, faces of ``F_b``) and ``map_ba`` a dense map
     B→A (rows: vertices of B, faces of ``F_a``). The image of an A vertex is a point in a B face
@@ -129,9 +130,12 @@ def compose_maps(V_a, F_a, F_b, map_ab, map_ba, mode: str = "project"):
     n_a, n_b = len(V_a), int(np.asarray(map_ba[0]).shape[0])
     face_ab, bary_ab = check_surface_points(map_ab, n_a, len(F_b), "map_ab")
     face_ba, bary_ba = check_surface_points(map_ba, n_b, len(F_a), "map_ba")
+    if rows is not None:  # each row's round trip depends on its own forward image only
+        rows = np.asarray(rows, dtype=np.int64)
+        face_ab, bary_ab = face_ab[rows], bary_ab[rows]
     if mode == "nearest":
-        corners = np.asarray(F_b)[face_ab]  # (n_A,3) vertices of B around each forward image
-        pick = corners[np.arange(n_a), np.argmax(bary_ab, axis=1)]
+        corners = np.asarray(F_b)[face_ab]  # (k,3) vertices of B around each forward image
+        pick = corners[np.arange(len(face_ab)), np.argmax(bary_ab, axis=1)]
         return face_ba[pick], bary_ba[pick]
     if mode == "project":
         back_xyz = barycentric_interpolate(V_a, F_a, face_ba, bary_ba)  # (n_B,3) on A
@@ -262,11 +266,12 @@ def bijectivity(
     :func:`compose_maps` for ``mode``. ``vertices`` restricts the evaluation to some source vertices
     (default: all; one geodesic solve each, ~2 ms on a 5k-vertex mesh). ``solver`` is one for A.
     """
-    face_aa, bary_aa = compose_maps(V_a, F_a, F_b, map_ab, map_ba, mode=mode)
     vertices = np.arange(len(V_a), dtype=np.int64) if vertices is None else np.asarray(vertices, dtype=np.int64)
+    # only the scored vertices' round trips: a 52k-vertex scan scored on 6000 projects 6000 points, not 52k
+    face_aa, bary_aa = compose_maps(V_a, F_a, F_b, map_ab, map_ba, mode=mode, rows=vertices)
     solver = solver if solver is not None else GeodesicSolver(V_a, F_a, t_coef=T_COEF)  # not cones' 1.0: see T_COEF
     scale = 1.0 / np.sqrt(face_areas(np.asarray(V_a, dtype=np.float64), np.asarray(F_a)).sum())
-    errors = solver.point_to_vertex(face_aa[vertices], bary_aa[vertices], vertices) * scale
+    errors = solver.point_to_vertex(face_aa, bary_aa, vertices) * scale
     return BijectivityResult(bij=float(errors.mean()), errors=errors, vertices=vertices)
 
 

@@ -141,6 +141,21 @@ def test_bij_on_a_random_subset_estimates_the_whole_mean(sphere):
     assert part.bij == pytest.approx(whole.bij, rel=0.05)
 
 
+def test_compose_maps_on_some_rows_is_those_rows_of_the_whole(sphere):
+    """Bij on a subset composes only the subset's round trips; each row must be what the whole gives it."""
+    V, F = sphere
+    theta = 0.3
+    R = np.array([[np.cos(theta), -np.sin(theta), 0], [np.sin(theta), np.cos(theta), 0], [0, 0, 1]])
+    rotated = M.project_to_surface(V, F, V @ R.T)
+    back = M.project_to_surface(V, F, V @ R)
+    rows = np.array([5, 0, 77, 300, 5])  # any order, repeats allowed
+    for mode in ("project", "nearest"):
+        face, bary = M.compose_maps(V, F, F, rotated, back, mode=mode)
+        face_r, bary_r = M.compose_maps(V, F, F, rotated, back, mode=mode, rows=rows)
+        assert face_r.shape == (5,) and bary_r.shape == (5, 3)
+        assert np.array_equal(face_r, face[rows]) and np.allclose(bary_r, bary[rows])
+
+
 def test_fold_flips_the_folded_half(sphere):
     """(x, y, z) → (x, y, |z|) reflects the lower half onto the upper: those triangles are flipped."""
     V, F = sphere

@@ -12,6 +12,8 @@ wildcard_constraints:
 
 # zoomout: pyFM's README quick start; zoomout_unit: the same at unit areas; zoomout_paper: as the NSSM paper ran it.
 # The method name is the file name: baseline-zoomout.h5, baseline-zoomout_unit.h5, baseline-zoomout_paper.h5.
+import re
+
 from nssm.baselines.zoomout import ZOOMOUT_METHODS
 
 
@@ -22,7 +24,8 @@ rule baseline_zoomout:
     output:
         artifact=f"{PAIR_DIR}/baseline-zoomout{{variant}}.h5",
     wildcard_constraints:
-        variant="|_unit|_paper",
+        # the suffixes of ZOOMOUT_METHODS' names, so a preset added there gets its rule without an edit here
+        variant="|".join(re.escape(m[len("zoomout"):]) for m in ZOOMOUT_METHODS),
     params:
         **stage("baseline-zoomout"),
         preset=lambda wildcards: ZOOMOUT_METHODS[f"zoomout{wildcards.variant}"],

@@ -10,10 +10,10 @@ wildcard_constraints:
     method="|".join(catalog.METHOD_BY_NAME),
 
 
-# zoomout: pyFM's README quick start; zoomout_unit: the same at unit areas; zoomout_paper: as the NSSM paper ran it.
-# The method name is the file name: baseline-zoomout.h5, baseline-zoomout_unit.h5, baseline-zoomout_paper.h5.
 import re
 
+# zoomout: pyFM's README quick start; zoomout_unit: the same at unit areas; zoomout_paper: as the NSSM paper ran it.
+# The method name is the file name: baseline-zoomout.h5, baseline-zoomout_unit.h5, baseline-zoomout_paper.h5.
 from nssm.baselines.zoomout import ZOOMOUT_METHODS
 
 

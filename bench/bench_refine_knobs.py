@@ -29,9 +29,7 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from benchlib import command_line, commit, publish
-
-REPO = Path(__file__).resolve().parents[1]
+from benchlib import REPO, command_line, commit, publish
 
 
 def parse_setting(text: str) -> tuple[str, list[str]]:

@@ -20,18 +20,17 @@ from nssm.geometry.triangles import barycentric_interpolate, clip_barycentrics
 INSIDE_TOLERANCE = 1e-9
 
 
-def barycentric(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Barycentric coordinates of ``points (k,2)`` in triangles ``tri (k,3,2)``, ``(k,3) float64``.
+def _smallest(bary: np.ndarray) -> np.ndarray:
+    """``bary.min(axis=1)`` of ``(k,3)``, NaN kept (the strided reduction took as long as the rest of locate)."""
+    return np.minimum(np.minimum(bary[:, 0], bary[:, 1]), bary[:, 2])
 
-    Degenerate triangles give non-finite coordinates (the caller treats them as misses).
-    """
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    v0, v1, v2 = b - a, c - a, points - a
-    den = v0[:, 0] * v1[:, 1] - v1[:, 0] * v0[:, 1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        l1 = (v2[:, 0] * v1[:, 1] - v1[:, 0] * v2[:, 1]) / den
-        l2 = (v0[:, 0] * v2[:, 1] - v2[:, 0] * v0[:, 1]) / den
-    return np.stack([1.0 - l1 - l2, l1, l2], axis=1)
+
+def _first_per_query(qi: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Index of the first ``mask`` candidate of each query that has one (``qi`` grouped by query)."""
+    idx = np.flatnonzero(mask)
+    keep = np.ones(len(idx), dtype=bool)
+    keep[1:] = qi[idx[1:]] != qi[idx[:-1]]
+    return idx[keep]
 
 
 class TriangleLocator:
@@ -64,6 +63,10 @@ class TriangleLocator:
         order = np.argsort(key, kind="stable")  # stable: faces in id order within a cell
         self.cell_faces = face[order]
         self.cell_start = np.searchsorted(key[order], np.arange(g * g + 1))
+        # per-face terms of the barycentric coordinates, computed once instead of for every candidate
+        self._corner = tri[:, 0]
+        self._e1, self._e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+        self._den = self._e1[:, 0] * self._e2[:, 1] - self._e2[:, 0] * self._e1[:, 1]
 
     def _cell_of(self, p: np.ndarray) -> np.ndarray:
         c = np.floor((p - self.lo) / self.cell).astype(np.int64)
@@ -78,8 +81,11 @@ class TriangleLocator:
         qi = np.repeat(np.arange(len(q)), counts)
         pos = np.repeat(start - (np.cumsum(counts) - counts), counts) + np.arange(counts.sum())
         face = self.cell_faces[pos]
-        bary = barycentric(q[qi], self.uv[self.faces[face]])
-        return qi, face, bary
+        v0, v1, v2, den = self._e1[face], self._e2[face], q[qi] - self._corner[face], self._den[face]
+        with np.errstate(divide="ignore", invalid="ignore"):  # a degenerate face: non-finite, so a miss
+            l1 = (v2[:, 0] * v1[:, 1] - v1[:, 0] * v2[:, 1]) / den
+            l2 = (v0[:, 0] * v2[:, 1] - v2[:, 0] * v0[:, 1]) / den
+            return qi, face, np.stack([1.0 - l1 - l2, l1, l2], axis=1)
 
     def locate(self, q: np.ndarray):
         """Containing face of each query point ``q (N,2)``.
@@ -91,17 +97,23 @@ class TriangleLocator:
         """
         q = np.asarray(q, dtype=np.float64).reshape(-1, 2)
         qi, face, bary = self.candidates(q)
-        score = np.nan_to_num(bary.min(axis=1), nan=-np.inf)
+        score = np.nan_to_num(_smallest(bary), nan=-np.inf)
         inside = score >= -INSIDE_TOLERANCE
         best_face = np.full(len(q), -1, dtype=np.int64)
         best_bary = np.full((len(q), 3), np.nan)
         best_score = np.full(len(q), -np.inf)
         if len(qi):
-            # per query: inside candidates first, by face id ("the first triangle"), then by score
-            order = np.lexsort((-score, np.where(inside, face, 0), ~inside, qi))
-            first = np.ones(len(order), dtype=bool)
-            first[1:] = qi[order][1:] != qi[order][:-1]
-            sel = order[first]
+            # candidates() lists each query's candidates together, faces in id order, so the first inside
+            # candidate of a query is its lowest-id containing face; a query with none takes its first
+            # candidate of largest score. (A lexsort of all candidates said the same at twice the cost.)
+            sel = _first_per_query(qi, inside)
+            first = np.flatnonzero(np.diff(np.r_[-1, qi]))  # each query's first candidate
+            if len(sel) < len(first):  # some query lies in no candidate
+                missed = np.ones(len(q), dtype=bool)
+                missed[qi[sel]] = False
+                seg_max = np.maximum.reduceat(score, first)
+                top = (score == np.repeat(seg_max, np.diff(np.r_[first, len(qi)]))) & missed[qi]
+                sel = np.concatenate([sel, _first_per_query(qi, top)])
             best_face[qi[sel]] = face[sel]
             best_bary[qi[sel]] = bary[sel]
             best_score[qi[sel]] = score[sel]
@@ -111,7 +123,7 @@ class TriangleLocator:
         """Number of distinct triangles strictly containing each point (min bary > ``strict``)."""
         q = np.asarray(q, dtype=np.float64).reshape(-1, 2)
         qi, _, bary = self.candidates(q)
-        hit = np.nan_to_num(bary.min(axis=1), nan=-np.inf) > strict
+        hit = np.nan_to_num(_smallest(bary), nan=-np.inf) > strict
         return np.bincount(qi[hit], minlength=len(q))
 
 
@@ -170,7 +182,8 @@ class PLSurface:
         import torch
 
         qc = q.clamp(-1.0, 1.0)
-        face, _ = self.locate(qc.detach().cpu().numpy().astype(np.float64))
+        # the face alone, as locate() finds it (its clipped barycentrics are not needed here)
+        face, _, _ = self.locator.locate(np.clip(qc.detach().cpu().numpy().astype(np.float64), -1.0, 1.0))
         J, t = self._tensors(q.dtype, q.device)
         f = torch.as_tensor(face, device=q.device)
         return torch.einsum("nij,nj->ni", J[f], qc) + t[f]

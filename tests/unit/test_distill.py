@@ -91,6 +91,39 @@ def test_locator_handles_flipped_and_overlapping_triangles():
     assert np.allclose(np.einsum("kj,kjd->kd", bary[:2], uv[F[face[:2]]]), [[0.2, 0.2], [0.8, 0.8]])
 
 
+def test_locator_picks_the_lowest_containing_face_else_the_most_inside_candidate():
+    rng = np.random.default_rng(3)
+    uv = rng.uniform(-1, 1, (60, 2))
+    F = rng.integers(0, 60, (200, 3))  # a soup: overlapping, flipped and degenerate triangles
+    F[::17, 2] = F[::17, 1]
+    loc = TriangleLocator(uv, F)
+    q = rng.uniform(-1.2, 1.2, (3000, 2))
+    face, bary, score = loc.locate(q)
+    tri = uv[F]
+    with np.errstate(divide="ignore", invalid="ignore"):  # every query against every face
+        e1, e2, d = (tri[:, 1] - tri[:, 0])[None], (tri[:, 2] - tri[:, 0])[None], q[:, None] - tri[None, :, 0]
+        den = e1[..., 0] * e2[..., 1] - e2[..., 0] * e1[..., 1]
+        l1 = (d[..., 0] * e2[..., 1] - e2[..., 0] * d[..., 1]) / den
+        l2 = (e1[..., 0] * d[..., 1] - d[..., 0] * e1[..., 1]) / den
+        all_min = np.nan_to_num(np.minimum(np.minimum(1 - l1 - l2, l1), l2), nan=-np.inf)
+    inside = all_min >= 1e-7  # clearly inside: no candidate-grid or tolerance question
+    clear = inside.any(axis=1)
+    assert 0.3 < clear.mean() < 1.0  # both kinds of queries occur
+    assert np.array_equal(face[clear], inside[clear].argmax(axis=1))
+    assert np.allclose(np.einsum("kj,kjd->kd", bary[clear], tri[face[clear]]), q[clear])
+    # the rest: the candidate (a face whose box covers the query's grid cell) of largest smallest barycentric
+    qi, cf, cb = loc.candidates(q)
+    cs = np.nan_to_num(cb.min(axis=1), nan=-np.inf)
+    for i in np.flatnonzero(~clear)[:300]:
+        mine = qi == i
+        if not mine.any():
+            assert face[i] == -1
+            continue
+        c_in = mine & (cs >= -1e-9)
+        want = cf[c_in].min() if c_in.any() else cf[mine][np.argmax(cs[mine])]
+        assert face[i] == want and score[i] == cs[(qi == i) & (cf == want)][0]
+
+
 # ----------------------------------------------------------------------------- warp
 
 

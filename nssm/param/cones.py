@@ -208,6 +208,7 @@ def select_cones(
     landmark_pairs=None,
     landmark_tau_min: float | None = None,
     landmark_fill: bool = False,
+    landmark_tau: float | None = None,
 ) -> Cones:
     """Select ``n_cones`` corresponding cones on A and B from fuzzy matches.
 
@@ -231,6 +232,10 @@ def select_cones(
             Why: on TOSCA's gorilla -> human pairs the landmarks lie 0.01-0.16 sqrt(area) from their ground-truth
             images, the best-counted match faces 0.03-0.41 (2-4 matches a face pair), and distill-map pins
             the cones onto each other.
+        landmark_tau: where three or more landmarks are found, the separation they are first tried at (default
+            ``tau``), lowered by ``tau_step`` down to ``landmark_tau_min``. Why: taken greedily by confidence at 0.3,
+            FAUST tr_reg_011 -> tr_reg_013 got ankle, knee and heel, all on the legs, and its final map 0.0233
+            sqrt(area) off (ZoomOut's vertex map 0.0117); at 0.5 the elbow replaces the heel: 0.0184.
         landmark_fill: with fewer than ``n_cones`` landmark pairs, they are still the first cones and the matches'
             best-counted candidates fill the rest (the same greedy at ``tau`` down to ``tau_min``; ``selection``
             ``landmarks+count``), where they pass ``layout_check``. Why: TOSCA's gorilla_04 sits with its hands on
@@ -245,6 +250,8 @@ def select_cones(
     src_face = np.asarray(src_face, dtype=np.int64).ravel()
     tgt_face = np.asarray(tgt_face, dtype=np.int64).ravel()
     _validate(VA, FA, VB, FB, src_face, tgt_face, n_cones, tau, tau_step, tau_min)
+    if landmark_tau is not None and not landmark_tau >= tau_min:
+        raise ConfigError(f"cone_selection.landmark_tau = {landmark_tau} must be >= tau_min = {tau_min}")
 
     fa, fb, counts = candidate_pairs(src_face, tgt_face, len(FA), len(FB))
     if len(fa) < n_cones:
@@ -267,11 +274,7 @@ def select_cones(
     geo_a, geo_b = _Geodesics(VA, FA), _Geodesics(VB, FB)
     from_matches = n_landmarks + np.arange(len(fa) - n_landmarks)
 
-    # thresholds tried: tau, tau - step, ..., down to tau_min (inclusive, up to rounding)
-    n_steps = int(np.floor((tau - tau_min) / tau_step + 1e-9))
-    thresholds = [tau - i * tau_step for i in range(n_steps + 1)]
-    if thresholds[-1] > tau_min + 1e-12:
-        thresholds.append(tau_min)
+    thresholds = _thresholds(tau, tau_step, tau_min)
 
     def separated(order, thresholds=thresholds):
         """The greedy set over the candidates in ``order``, at the highest threshold that gives one."""
@@ -302,16 +305,19 @@ def select_cones(
         return sel_a, sel_b, sep_a, sep_b, sep, int(np.argmin(sep.max(axis=1)))
 
     found = None
+    lm_tau = tau if landmark_tau is None else float(landmark_tau)
     if n_landmarks >= n_cones:
-        floor = tau if landmark_tau_min is None else landmark_tau_min
+        floor = lm_tau if landmark_tau_min is None else landmark_tau_min
         found = _laid_out(separated, centred, layout_check, by_confidence, "landmarks",
-                          thresholds=[x for x in thresholds if x >= floor - 1e-12] or [tau])
+                          thresholds=[x for x in _thresholds(lm_tau, tau_step, tau_min) if x >= floor - 1e-12]
+                          or [lm_tau])
     elif n_landmarks:
         found = _laid_out(separated, centred, layout_check, np.r_[by_confidence, from_matches],
                           "landmarks+count")
     if found is not None:
         idx, t, chosen, selection = found
-        return _cones(chosen, idx, fa, fb, counts, t, tau, len(fa) - n_landmarks, selection,
+        requested = lm_tau if selection == "landmarks" else tau
+        return _cones(chosen, idx, fa, fb, counts, t, requested, len(fa) - n_landmarks, selection,
                       landmarks=tuple(int(i) for i in idx if i < n_landmarks))
     idx, t = separated(from_matches)
     sel_a, sel_b, sep_a, sep_b, sep, centre = centred(idx)
@@ -335,6 +341,15 @@ def select_cones(
         log.warning("cone separation threshold lowered from %.3f to %.3f", tau, t)
     return _cones((sel_a, sel_b, sep_a, sep_b, sep, centre), idx, fa, fb, counts, t, tau, len(fa) - n_landmarks,
                   selection)
+
+
+def _thresholds(start: float, step: float, stop: float) -> list:
+    """The separation thresholds tried: start, start - step, ..., down to stop (inclusive, up to rounding)."""
+    n_steps = int(np.floor((start - stop) / step + 1e-9))
+    out = [start - i * step for i in range(n_steps + 1)]
+    if out[-1] > stop + 1e-12:
+        out.append(stop)
+    return out
 
 
 def _laid_out(separated, centred, layout_check, order, selection, thresholds=None):

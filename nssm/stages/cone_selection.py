@@ -83,7 +83,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
                          n_cones=params["n_cones"], tau=params["tau"], tau_step=params["tau_step"],
                          tau_min=params["tau_min"], layout_check=both_laid_out if params["layout_check"] else None,
                          landmark_pairs=landmark_pairs, landmark_tau_min=params["landmark_tau_min"],
-                         landmark_fill=params["landmark_fill"])
+                         landmark_fill=params["landmark_fill"], landmark_tau=params["landmark_tau"])
     arrays = {
         "vertices_a": np.asarray(cones.vertices_a, dtype=np.int64),
         "vertices_b": np.asarray(cones.vertices_b, dtype=np.int64),

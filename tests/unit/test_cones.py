@@ -256,3 +256,40 @@ def test_landmarks_a_little_closer_than_tau_are_still_the_cones_down_to_landmark
     lowered = select_cones(VA, FA, VB, FB, src, tgt, landmark_pairs=lm, landmark_tau_min=0.2)
     assert lowered.selection == "landmarks" and sorted(lowered.landmarks) == [0, 1, 2]
     assert lowered.tau_lowered and 0.2 - 1e-9 <= lowered.tau < 0.3 and lowered.min_separation() >= lowered.tau - 1e-9
+
+
+def test_landmark_tau_above_tau_trades_confidence_for_spread(pair):
+    """Two confident landmarks 0.31-0.45 sqrt(area) from the first (all on one side, like FAUST tr_reg_011's ankle,
+    knee and heel) are the cones at tau 0.3; from landmark_tau 0.5 the two less confident, far apart ones are."""
+    from nssm.param.cones import _Geodesics
+
+    VA, FA, VB, FB, src, tgt = pair
+    gt_a, gt_b = gt_vertices("tr_reg_000"), gt_vertices("tr_reg_001")
+    geo_a, geo_b = _Geodesics(VA, FA), _Geodesics(VB, FB)
+
+    def dist(row):  # the nearer of the two shapes' distances from ground-truth row ``row``, to every row
+        return np.minimum(geo_a.from_vertex(gt_a[row])[gt_a], geo_b.from_vertex(gt_b[row])[gt_b])
+
+    def far(row):
+        return np.maximum(geo_a.from_vertex(gt_a[row])[gt_a], geo_b.from_vertex(gt_b[row])[gt_b])
+
+    def band(row):
+        return set(np.flatnonzero((dist(row) > 0.31) & (far(row) < 0.45)).tolist())
+
+    # around a limb the band is one loop, whose points all lie near each other: try sources until a triple exists
+    r0, r1, r2 = next(([first, j, k] for first in range(0, len(gt_a), 250) for j in sorted(band(first))
+                       for k in sorted(band(first) & band(j)) if k > j))
+    d0 = dist(r0)
+    r3 = int(np.argmax(d0))
+    r4 = int(np.argmax(np.minimum(d0, dist(r3))))
+    lm = landmark_candidates("tr_reg_000", "tr_reg_001", gt_a[[r0, r1, r2, r3, r4]], [0.9, 0.8, 0.7, 0.6, 0.5])
+    greedy = select_cones(VA, FA, VB, FB, src, tgt, landmark_pairs=lm)
+    assert greedy.selection == "landmarks" and sorted(greedy.landmarks) == [0, 1, 2]
+    assert greedy.min_separation() < 0.45 + 1e-9
+    spread = select_cones(VA, FA, VB, FB, src, tgt, landmark_pairs=lm, landmark_tau=0.5)
+    assert spread.selection == "landmarks" and sorted(spread.landmarks) == [0, 3, 4]
+    assert spread.tau_requested == 0.5 and spread.min_separation() >= 0.5
+    same = select_cones(VA, FA, VB, FB, src, tgt, landmark_pairs=lm, landmark_tau=0.3)
+    assert np.array_equal(same.vertices_a, greedy.vertices_a) and same.tau == greedy.tau
+    with pytest.raises(ConfigError, match="landmark_tau"):
+        select_cones(VA, FA, VB, FB, src, tgt, landmark_pairs=lm, landmark_tau=0.01)

@@ -509,6 +509,15 @@ properties:
           first), and the artifact's `selection` says so. SHREC'07 45 -> 44 (glasses): every well
           separated triple among the 15 best-counted candidates crushes A's temples; the eccentric one
           passes on both shapes. About one Tutte solve per shape (1-3 s on 10k faces) when the check passes.
+      landmark_tau:
+        type: number
+        exclusiveMinimum: 0
+        default: 0.3
+        description: >
+          Where at least three usable landmarks are found, the separation they are first tried at (tau is the
+          fuzzy matches'), lowered by tau_step down to landmark_tau_min. Greedy by confidence at
+          0.3, FAUST tr_reg_011 -> tr_reg_013 got left ankle, right knee and right heel, all on the legs, and a
+          final map 0.0233 sqrt(area) off (ZoomOut's vertex map 0.0117); at 0.5 the right elbow replaces the heel: 0.0184.
       landmark_tau_min:
         type: number
         exclusiveMinimum: 0

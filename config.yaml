@@ -126,7 +126,7 @@ cone_selection:
   tau_min: 0.05
   layout_check: true
   landmark_cones: true      # three body landmarks found on both shapes are the cones; else from the fuzzy matches
-  landmark_tau: 0.3         # landmark cones are first tried this far apart (tau is the matches' cones')
+  landmark_tau: 0.5         # landmark cones are first tried this far apart (tau is the matches' cones'): not all on the legs
   landmark_tau_min: 0.2     # landmark cones may be this close (tau lowered by tau_step) before the matches' are taken
   landmark_fill: true       # only one or two landmark cones: the matches fill the rest (else all three from the matches)
 

@@ -512,12 +512,15 @@ properties:
       landmark_tau:
         type: number
         exclusiveMinimum: 0
-        default: 0.3
+        default: 0.5
         description: >
           Where at least three usable landmarks are found, the separation they are first tried at (tau is the
-          fuzzy matches'), lowered by tau_step down to landmark_tau_min. Greedy by confidence at
-          0.3, FAUST tr_reg_011 -> tr_reg_013 got left ankle, right knee and right heel, all on the legs, and a
-          final map 0.0233 sqrt(area) off (ZoomOut's vertex map 0.0117); at 0.5 the right elbow replaces the heel: 0.0184.
+          fuzzy matches'), lowered by tau_step down to landmark_tau_min: far apart landmarks before confident ones.
+          Taken greedily by confidence at 0.3, three legs-only triples (ankle, knee, heel) gave FAUST rows 5, 8 and 18
+          0.0243, 0.0201 and 0.0233; at 0.5 a wrist or an elbow replaces one: 0.0193, 0.0197, 0.0184. TOSCA's 16 pairs
+          whose cones change: tuning half 0.123 -> 0.076 (8_gorilla_02 -> 8_woman_09 0.404 -> 0.077), held-out half
+          0.071 -> 0.076; all 89 rows 0.084 -> 0.080 (bench/results/quality_tosca_noniso_89rows_landmark_tau.md).
+          SHREC'07: no pair changes.
       landmark_tau_min:
         type: number
         exclusiveMinimum: 0

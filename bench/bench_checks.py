@@ -4,7 +4,7 @@ For each pair of the chosen rows:
 
 * **cones** (``--cones``): the geodesic distance (heat method, / sqrt(area of B)) between each stored cone of B and
   the ground truth's image of its cone of A, for the stored cone-selection artifact (body landmarks where
-  ``selection`` is landmarks) and for the cones the fuzzy matches alone give (``select_cones`` in-process,
+  ``selection`` is landmarks) and for the cones the fuzzy matches alone give (the stage's ``pair_cones`` in-process,
   without the landmarks, the stage's layout check and thresholds);
 * **refine-map's decisions**: which ZoomOut directions passed its per-direction check, the final check's
   numbers (``nssm.maps.refine.match_disagreement`` of distill-map's and of refine-map's maps: the artifact's own where
@@ -55,8 +55,7 @@ def main() -> None:
     from nssm.artifact import read_artifact
     from nssm.config import stage_params
     from nssm.maps.refine import directions_pass, final_check, match_disagreement
-    from nssm.param.cones import select_cones
-    from nssm.param.square import layout_check
+    from nssm.stages.cone_selection import pair_cones
 
     cfg, entry, chosen = dev_rows(args.dataset, args.rows)
     cone_params = stage_params(cfg, "cone_selection", args.dataset)
@@ -89,14 +88,7 @@ def main() -> None:
             c = read_artifact(pair / "cone-selection.h5", "cone-selection")
             stored = cone_errors(VA, VB, FB, gx, gy, c["vertices_a"], c["vertices_b"], sqrt_area)
 
-            def both_laid_out(cones_a, cones_b, centre):
-                reasons = [why for mesh, cones in (((VA, FA), cones_a), ((VB, FB), cones_b))
-                           if (why := layout_check(mesh[0], mesh[1], cones, centre))]
-                return "; ".join(reasons) or None
-
-            plain = select_cones(VA, FA, VB, FB, m["src_face"], m["tgt_face"], n_cones=cone_params["n_cones"],
-                                 tau=cone_params["tau"], tau_step=cone_params["tau_step"], tau_min=cone_params["tau_min"],
-                                 layout_check=both_laid_out if cone_params["layout_check"] else None)
+            plain = pair_cones(ia, ib, m["src_face"], m["tgt_face"], None, cone_params)  # the matches' cones
             from_matches = cone_errors(VA, VB, FB, gx, gy, plain.vertices_a, plain.vertices_b, sqrt_area)
             stored_all += list(stored)
             matches_all += list(from_matches)

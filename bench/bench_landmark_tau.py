@@ -1,10 +1,10 @@
 """Which dev rows get other cones at another ``cone_selection.landmark_tau``, without running the pairs.
 
 A change of ``landmark_tau`` alters only the pairs whose landmark cones it changes; the others' maps are the same
-bit for bit. This runs cone-selection's own choice (:func:`nssm.param.cones.select_cones` with the stage's layout
-check on both shapes) at two values on each row's intake and vit-features artifacts (and its lift-matches where the
-pair ran: the landmark path does not read them, the fallbacks do), and prints per row the selection and landmarks at
-both and whether the cones differ. Those rows are the ones to rerun.
+bit for bit. This runs cone-selection's own choice (:func:`nssm.stages.cone_selection.pair_cones`: the stage's
+``select_cones`` call with its layout check) at two values on each row's intake and vit-features artifacts (and its
+lift-matches where the pair ran: the landmark path does not read them, the fallbacks do), and prints per row the
+selection and landmarks at both and whether the cones differ. Those rows are the ones to rerun.
 
     python bench/bench_landmark_tau.py --dataset faust_r --rows 0-19 --shapes /tmp/res/faust_r/shapes \
         --pairs /tmp/res/faust_r/pairs --values 0.3 0.5 --out bench/results/landmark_tau_rows_faust_r.md
@@ -22,9 +22,7 @@ from benchlib import REPO, command_line, commit, dev_rows, publish
 
 
 def cones_at(a, b, features_a, features_b, matches, value, cfg):
-    from nssm.param.cones import select_cones
-    from nssm.param.square import layout_check
-    from nssm.stages.cone_selection import shared_landmarks
+    from nssm.stages.cone_selection import pair_cones, shared_landmarks
     from nssm.views.pose import LANDMARK_NAMES, USED
 
     pairs, columns = shared_landmarks(features_a, features_b, a, b)
@@ -32,16 +30,7 @@ def cones_at(a, b, features_a, features_b, matches, value, cfg):
         if pairs is None:
             return "no landmarks and no matches", [], None
         matches = (np.asarray(pairs[0]), np.asarray(pairs[1]))
-
-    def both(cones_a, cones_b, centre):
-        why = [f"{side}: {w}" for side, mesh, c in (("A", a, cones_a), ("B", b, cones_b))
-               if (w := layout_check(mesh["vertices"], mesh["faces"], c, centre))]
-        return "; ".join(why) or None
-
-    c = select_cones(a["vertices"], a["faces"], b["vertices"], b["faces"], matches[0], matches[1],
-                     n_cones=cfg["n_cones"], tau=cfg["tau"], tau_step=cfg["tau_step"], tau_min=cfg["tau_min"],
-                     layout_check=both if cfg["layout_check"] else None, landmark_pairs=pairs,
-                     landmark_tau_min=cfg["landmark_tau_min"], landmark_fill=cfg["landmark_fill"], landmark_tau=value)
+    c = pair_cones(a, b, matches[0], matches[1], pairs, dict(cfg, landmark_tau=value))
     names = sorted(LANDMARK_NAMES[USED[columns[i]]] for i in c.landmarks)
     return c.selection.split(" ")[0], names, tuple(sorted(int(v) for v in c.vertices_a)) + tuple(sorted(int(v) for v in c.vertices_b))
 

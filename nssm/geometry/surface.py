@@ -182,8 +182,8 @@ class PLSurface:
         import torch
 
         qc = q.clamp(-1.0, 1.0)
-        # the face alone, as locate() finds it (its clipped barycentrics are not needed here)
-        face, _, _ = self.locator.locate(np.clip(qc.detach().cpu().numpy().astype(np.float64), -1.0, 1.0))
+        # the face alone, as locate() finds it (qc is in the square already; its clipped barycentrics are not needed)
+        face, _, _ = self.locator.locate(qc.detach().cpu().numpy().astype(np.float64))
         J, t = self._tensors(q.dtype, q.device)
         f = torch.as_tensor(face, device=q.device)
         return torch.einsum("nij,nj->ni", J[f], qc) + t[f]

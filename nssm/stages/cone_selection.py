@@ -63,8 +63,6 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
 
     intake_a, intake_b, matches_path = inputs["intake_a"], inputs["intake_b"], inputs["matches"]
     from nssm.artifact import read_artifact, write_artifact
-    from nssm.param.cones import select_cones
-    from nssm.param.square import layout_check
     from nssm.views.pose import landmark_names_json
 
     a = read_artifact(intake_a, "intake", fields=["vertices", "faces"])
@@ -74,16 +72,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
     if params["landmark_cones"] and inputs.get("features_a") and inputs.get("features_b"):
         landmark_pairs, columns = shared_landmarks(inputs["features_a"], inputs["features_b"], a, b)
 
-    def both_laid_out(cones_a, cones_b, centre):
-        reasons = [f"{side}: {why}" for side, mesh, cones in (("A", a, cones_a), ("B", b, cones_b))
-                   if (why := layout_check(mesh["vertices"], mesh["faces"], cones, centre))]
-        return "; ".join(reasons) or None
-
-    cones = select_cones(a["vertices"], a["faces"], b["vertices"], b["faces"], m["src_face"], m["tgt_face"],
-                         n_cones=params["n_cones"], tau=params["tau"], tau_step=params["tau_step"],
-                         tau_min=params["tau_min"], layout_check=both_laid_out if params["layout_check"] else None,
-                         landmark_pairs=landmark_pairs, landmark_tau_min=params["landmark_tau_min"],
-                         landmark_fill=params["landmark_fill"], landmark_tau=params["landmark_tau"])
+    cones = pair_cones(a, b, m["src_face"], m["tgt_face"], landmark_pairs, params)
     arrays = {
         "vertices_a": np.asarray(cones.vertices_a, dtype=np.int64),
         "vertices_b": np.asarray(cones.vertices_b, dtype=np.int64),
@@ -111,6 +100,25 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context):
              if cones.landmarks
              else f"from the fuzzy matches ({selection})")
     return cones
+
+
+def pair_cones(a: dict, b: dict, src_face, tgt_face, landmark_pairs, params: dict):
+    """The stage's choice of cones for meshes ``a``, ``b`` (intake's vertices and faces): :func:`select_cones` with
+    the cone_selection section ``params`` and, where it asks for it, the layout check on both shapes. Shared with
+    the benchmarks that ask what the stage would choose under other settings."""
+    from nssm.param.cones import select_cones
+    from nssm.param.square import layout_check
+
+    def both_laid_out(cones_a, cones_b, centre):
+        reasons = [f"{side}: {why}" for side, mesh, cones in (("A", a, cones_a), ("B", b, cones_b))
+                   if (why := layout_check(mesh["vertices"], mesh["faces"], cones, centre))]
+        return "; ".join(reasons) or None
+
+    return select_cones(a["vertices"], a["faces"], b["vertices"], b["faces"], src_face, tgt_face,
+                        n_cones=params["n_cones"], tau=params["tau"], tau_step=params["tau_step"],
+                        tau_min=params["tau_min"], layout_check=both_laid_out if params["layout_check"] else None,
+                        landmark_pairs=landmark_pairs, landmark_tau_min=params["landmark_tau_min"],
+                        landmark_fill=params["landmark_fill"], landmark_tau=params["landmark_tau"])
 
 
 def shared_landmarks(features_a, features_b, a: dict, b: dict):

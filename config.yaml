@@ -196,6 +196,7 @@ refine_map:
   final_check: true           # keep distill-map's maps where the refined ones lie far from the fuzzy matches
   final_check_max_ratio: 1.5
   final_check_max_increase: 0.02
+  final_check_max_fit: 0.19   # ... or where h does not follow its own refined correspondences (TOSCA's tuning half)
   iterations: 4000
   lr: 1.0e-3
   n_matches: 512

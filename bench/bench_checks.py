@@ -8,7 +8,9 @@ For each pair of the chosen rows:
   without the landmarks, the stage's layout check and thresholds);
 * **refine-map's decisions**: which ZoomOut directions passed its per-direction check, the final check's
   numbers (``nssm.maps.refine.match_disagreement`` of distill-map's and of refine-map's maps: the artifact's own where
-  its final check ran, else recomputed from the stored maps, so older artifacts are scored too) and its verdict under the current config, beside the Acc of
+  its final check ran, else recomputed from the stored maps, so older artifacts are scored too), how far the refined
+  maps lie from the refined vertex maps they were distilled from (``nssm.maps.refine.match_fit``, the same way; not
+  known where the artifact stored distill-map's maps) and its verdict under the current config, beside the Acc of
   distill-map's and of refine-map's maps (``evaluate-nssm_distill``, ``evaluate-nssm``).
 
     python bench/bench_checks.py --dataset tosca_noniso --rows 0-3,46-49 --results /tmp/T --cones --out bench/results/checks_tosca_noniso.md
@@ -54,7 +56,7 @@ def main() -> None:
 
     from nssm.artifact import read_artifact
     from nssm.config import stage_params
-    from nssm.maps.refine import directions_pass, final_check, match_disagreement
+    from nssm.maps.refine import directions_pass, final_check, fit_check, match_disagreement, match_fit
     from nssm.stages.cone_selection import pair_cones
 
     cfg, entry, chosen = dev_rows(args.dataset, args.rows)
@@ -65,12 +67,14 @@ def main() -> None:
              f"`{command_line()}` at commit {commit()}.", "",
              __doc__.split("\n\n")[1].replace("\n", " "), "",
              f"Final check: rejected where refined > {refine_params['final_check_max_ratio']:g} x distill-map's and more "
-             f"than {refine_params['final_check_max_increase']:g} farther; require_both_directions: "
+             f"than {refine_params['final_check_max_increase']:g} farther, or where a refined map lies more than "
+             f"{refine_params['final_check_max_fit']:g} from its refined vertex map; require_both_directions: "
              f"{refine_params['require_both_directions']}.", ""]
     header = ["row", "half", "pair"]
     if args.cones:
         header += ["selection (landmarks)", "stored cones' error", "matches' cones' error"]
-    header += ["A -> B / B -> A passed", "disagreement distill / refined (ratio)", "verdict now", "Acc distill / refined"]
+    header += ["A -> B / B -> A passed", "disagreement distill / refined (ratio)", "fit A -> B / B -> A", "verdict now",
+               "Acc distill / refined"]
     lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     stored_all, matches_all = [], []
     for row, half, src, tgt in chosen:
@@ -102,15 +106,26 @@ def main() -> None:
             before, after = float(r.attrs["match_disagreement_distill"]), float(r.attrs["match_disagreement_refined"])
         else:
             before, after = (match_disagreement(VA, FA, VB, FB, maps, m) for maps in (d, r))
+        fits = None
+        if "match_fit_ab" in r.attrs:
+            fits = {"ab": float(r.attrs["match_fit_ab"]), "ba": float(r.attrs["match_fit_ba"])}
+        elif bool(r.attrs["refined"]):  # an older artifact that kept its refined maps
+            fits = {tag: match_fit(Vt, Ft, (r[f"map_{tag}_face"], r[f"map_{tag}_bary"]), r[f"zoomout_vertex_{tag}"])
+                    for tag, Vt, Ft in (("ab", VB, FB), ("ba", VA, FA))}
         if not directions_pass(*passed, refine_params["require_both_directions"]):
             verdict = "distill-map's (directions)"
+        elif final_check(before, after, refine_params["final_check_max_ratio"], refine_params["final_check_max_increase"]):
+            verdict = "distill-map's (final check)"
+        elif fits is None:
+            verdict = "distill-map's (stored; fit unknown)"
+        elif fit_check({t: f for t, f in fits.items() if passed[t == "ba"]}, refine_params["final_check_max_fit"]):
+            verdict = "distill-map's (fit)"
         else:
-            verdict = ("distill-map's (final check)" if final_check(before, after, refine_params["final_check_max_ratio"],
-                                                                     refine_params["final_check_max_increase"])
-                       else "refined")
-        acc = [float(h5py.File(pair / f"evaluate-{method}.h5", "r").attrs["acc"]) for method in ("nssm_distill", "nssm")]
+            verdict = "refined"
+        acc = [f"{h5py.File(pair / f'evaluate-{method}.h5', 'r').attrs['acc']:.3f}" if (pair / f"evaluate-{method}.h5").exists()
+               else "-" for method in ("nssm_distill", "nssm")]  # a run may not have evaluated distill-map's map
         cells += [" / ".join("yes" if p else "no" for p in passed), f"{before:.3f} / {after:.3f} ({after / before:.2f})",
-                  verdict, f"{acc[0]:.3f} / {acc[1]:.3f}"]
+                  f"{fits['ab']:.3f} / {fits['ba']:.3f}" if fits else "-", verdict, f"{acc[0]} / {acc[1]}"]
         lines.append("| " + " | ".join(cells) + " |")
     if args.cones:
         lines += ["", f"Cone errors over the {len(chosen)} pairs: stored mean {np.mean(stored_all):.3f} (range "

@@ -293,6 +293,27 @@ def match_disagreement(VA, FA, VB, FB, maps: dict, matches: dict) -> float:
                                  np.linalg.norm(image_ba - src, axis=1) / np.sqrt(face_areas(VA, FA).sum())]))
 
 
+def match_fit(V_t, F_t, dense_map, vertex_map) -> float:
+    """How closely a distilled dense map follows the vertex map it was distilled from: the mean 3D distance
+    between each source vertex's image and its matched vertex, / sqrt(area) of the target.
+
+    refine-map's second distillation fits h to the refined vertex maps; on FAUST its maps lie 0.015-0.021 from them,
+    on TOSCA's gorilla -> human pairs 0.05-0.15. Where h settled into another map instead (TOSCA 8_gorilla_05 ->
+    8_woman_08: the gorilla's head onto a woman's arm beside it, Acc 0.116 -> 0.216) it lies 0.22."""
+    return mean_displacement(V_t, F_t, dense_map, vertex_map_to_dense(vertex_map, len(V_t), F_t))
+
+
+def fit_check(fits: dict, max_fit: float) -> str | None:
+    """Why the refined maps lose to distill-map's for not following their own matches (``fits``: direction ->
+    :func:`match_fit`), or None."""
+    worst = max(fits, key=fits.get, default=None)
+    if worst is not None and fits[worst] > max_fit:
+        name = {"ab": "A -> B", "ba": "B -> A"}.get(worst, worst)
+        return (f"the refined {name} map lies {fits[worst]:.3f} sqrt(area) from the refined correspondences it was "
+                f"distilled from (mean; more than {max_fit:g}): h found another map")
+    return None
+
+
 def directions_pass(accepted_ab: bool, accepted_ba: bool, require_both: bool) -> bool:
     """Whether refine-map distils again: both directions passed their checks, or one where
     ``refine_map.require_both_directions`` is off."""

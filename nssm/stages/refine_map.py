@@ -53,6 +53,9 @@ LAYOUTS = (
             ("match_disagreement_distill", "median 3D distance of distill-map's maps from the fuzzy matches, / sqrt(area) "
                                            "(nssm.maps.refine.match_disagreement; absent when nothing was refined)"),
             ("match_disagreement_refined", "the same for the refined maps"),
+            ("match_fit_ab", "(where the final check ran) mean 3D distance of the refined A -> B map from the refined vertex "
+                             "map it was distilled from, / sqrt(area(B)) (nssm.maps.refine.match_fit)"),
+            ("match_fit_ba", "the same for B -> A, / sqrt(area(A))"),
             ("accepted_ab", "the A -> B refinement passed the check"),
             ("accepted_ba", "the B -> A refinement passed the check"),
             ("reason_ab", "why (accepted, or what failed)"),
@@ -113,7 +116,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         read_cut_side,
         result_arrays,
     )
-    from nssm.maps.refine import directions_pass, final_check, match_disagreement, refine_dense_maps, vertex_matches
+    from nssm.maps.refine import (directions_pass, final_check, fit_check, match_disagreement, match_fit,
+                                  refine_dense_maps, vertex_matches)
     from nssm.views.pose import landmark_names_json
 
     intake_a_path, intake_b_path, cut_a_path, cut_b_path = (inputs[k] for k in ("intake_a", "intake_b", "cut_a", "cut_b"))
@@ -192,7 +196,12 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         m = read_artifact(inputs["matches"], "lift-matches", fields=["src_face", "src_bary", "tgt_face", "tgt_bary"])
         before, after = (match_disagreement(VA, FA, VB, FB, maps, m) for maps in (d, arrays))
         attrs.update(match_disagreement_distill=before, match_disagreement_refined=after)
-        why = final_check(before, after, params["final_check_max_ratio"], params["final_check_max_increase"])
+        fits = {tag: match_fit(Vt, Ft, (arrays[f"map_{tag}_face"], arrays[f"map_{tag}_bary"]), ref[f"vertex_{tag}"])
+                for tag, Vt, Ft in (("ab", VB, FB), ("ba", VA, FA))}
+        attrs.update(match_fit_ab=fits["ab"], match_fit_ba=fits["ba"])
+        used = {tag: fit for tag, fit in fits.items() if ref[f"accepted_{tag}"]}  # the directions h was fitted to
+        why = (final_check(before, after, params["final_check_max_ratio"], params["final_check_max_increase"])
+               or fit_check(used, params["final_check_max_fit"]))
         attrs["final_check"] = f"rejected: {why}; distill-map's maps kept" if why else "passed"
         if why:
             log.warning("refine-map: %s; keeping distill-map's maps", why)

@@ -213,3 +213,32 @@ def test_refine_map_distils_again_only_where_the_directions_it_needs_passed(ab, 
     from nssm.maps.refine import directions_pass
 
     assert directions_pass(ab, ba, require_both) is refined
+
+
+def test_match_fit_is_zero_on_its_own_vertex_map_and_the_mean_distance_to_a_reflection_otherwise():
+    from nssm.maps.refine import match_fit
+
+    V, F = ellipsoid(2)
+    n = len(V)
+    identity = vertex_map_to_dense(np.arange(n), n, F)
+    assert match_fit(V, F, identity, np.arange(n)) == pytest.approx(0, abs=1e-12)
+    # h distilled into x -> -x while its matches said identity: each image lies 2|x| away, on average
+    mirrored = np.array([int(np.argmin(np.linalg.norm(V + v, axis=1))) for v in V])
+    area = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]), axis=1).sum()
+    expected = np.linalg.norm(V - V[mirrored], axis=1).mean() / np.sqrt(area)
+    got = match_fit(V, F, vertex_map_to_dense(mirrored, n, F), np.arange(n))
+    assert got == pytest.approx(expected, rel=1e-9) and got > 0.5
+    # the mean, not the median: a fifth of the vertices sent across counts
+    fifth = np.where(np.arange(n) % 5 == 0, mirrored, np.arange(n))
+    partly = match_fit(V, F, vertex_map_to_dense(fifth, n, F), np.arange(n))
+    assert partly == pytest.approx(np.linalg.norm(V - V[fifth], axis=1).mean() / np.sqrt(area), rel=1e-9)
+    assert 0.1 < partly < got
+
+
+def test_fit_check_rejects_the_direction_farthest_from_its_matches():
+    from nssm.maps.refine import fit_check
+
+    assert fit_check({"ab": 0.12, "ba": 0.15}, max_fit=0.19) is None
+    why = fit_check({"ab": 0.12, "ba": 0.224}, max_fit=0.19)
+    assert why is not None and "B -> A" in why and "0.224" in why and "0.19" in why
+    assert fit_check({}, max_fit=0.19) is None  # no direction was distilled from

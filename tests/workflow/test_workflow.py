@@ -396,6 +396,8 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
         assert evaluation.attrs["acc"] < 0.65 * untrained and evaluation.attrs["inv"] < 0.005, (evaluation.attrs, untrained)
         refined = read_artifact(pair / "refine-map.h5", "refine-map")
         assert refined.attrs["refined"] and refined.attrs["n_flipped"] == 0
+        # the final check measured how closely h followed its refined correspondences (0.010-0.011 here at 80dcde2)
+        assert refined.attrs["final_check"] == "passed" and max(refined.attrs["match_fit_ab"], refined.attrs["match_fit_ba"]) < 0.05
         # the demo also makes the pair's figures and a page, and ends on the summary naming them
         assert (pair / "figures" / "transfer.png").is_file() and (tmp_path / "results/bench/demo.html").is_file()
         summary = out.stdout.split("=== nssm summary ===", 1)[1]

@@ -946,7 +946,8 @@ properties:
           After the second distillation, keep distill-map's maps instead where the refined ones lie much
           farther from the pair's fuzzy matches (median 3D distance of each match's source image from its
           target, both directions, / sqrt(area); nssm.maps.refine.match_disagreement): more than
-          final_check_max_ratio times and final_check_max_increase farther. The artifact records both numbers
+          final_check_max_ratio times and final_check_max_increase farther, or where they do not follow
+          their own refined correspondences (final_check_max_fit). The artifact records the numbers
           and the verdict (attr final_check). The per-direction checks (inversions, displacement) pass maps
           that went astray: TOSCA 8_gorilla_03 -> 8_woman_02 with landmark cones, Acc 0.084 -> 0.557 at 2.5
           times the disagreement; SHREC'07 62 -> 63 (0.069 -> 0.092) at 1.56.
@@ -964,6 +965,19 @@ properties:
         minimum: 0
         default: 0.02
         description: See final_check (in units of sqrt(area)).
+      final_check_max_fit:
+        type: number
+        minimum: 0
+        default: 0.19
+        description: >
+          The final check also keeps distill-map's maps where a refined map lies farther than this, on average,
+          from the refined vertex map it was distilled from (3D, / sqrt(area) of its target;
+          nssm.maps.refine.match_fit; attrs match_fit_ab / match_fit_ba): the second distillation then settled
+          into another map, e.g. a gorilla's head laid onto a woman's arm beside it, close in 3D but not on the
+          surface (TOSCA 8_gorilla_05 -> 8_woman_08, Acc 0.116 -> 0.216 at 0.224). Chosen on TOSCA's tuning
+          half: between its largest fit of a refinement that helped (0.151) and that pair's 0.224; FAUST's
+          refined maps lie 0.015-0.021 from their matches, SHREC'07's up to 0.118, SHREC'19's 0.027
+          (bench/results/checks_<dataset>.md).
       iterations:
         type: integer
         minimum: 1

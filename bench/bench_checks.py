@@ -48,6 +48,7 @@ def main() -> None:
     ap.add_argument("--rows", required=True, help="0-based rows of the pair list: 0-16 or 0,3,7")
     ap.add_argument("--results", type=Path, required=True, help="the results folder of a finished run")
     ap.add_argument("--cones", action="store_true", help="also score the cones (needs vit-features with landmarks)")
+    ap.add_argument("--note", default="", help="where the results folder's artifacts come from (recorded)")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
 
@@ -64,7 +65,7 @@ def main() -> None:
     refine_params = stage_params(cfg, "refine_map", args.dataset)
     base = args.results / args.dataset
     lines = [f"# Cones and refine-map's checks on {args.dataset}, rows {args.rows}", "",
-             f"`{command_line()}` at commit {commit()}.", "",
+             f"`{command_line()}` at commit {commit()}.", "", *([f"Artifacts: {args.note}", ""] if args.note else []),
              __doc__.split("\n\n")[1].replace("\n", " "), "",
              f"Final check: rejected where refined > {refine_params['final_check_max_ratio']:g} x distill-map's and more "
              f"than {refine_params['final_check_max_increase']:g} farther, or where a refined map lies more than "

@@ -41,6 +41,10 @@ datasets:
       # SHREC'19 holds open scans (holes of 32-40 edges) and one shape with a stray component.
       # Up axes are mixed (+Z for 9 of the 12 dev scans, +Y for 3), head up along the longest side.
       intake: {close_holes_max_edges: 64, keep_largest_component: true, up_axis: auto}
+      # landmark cones at the separation the matches' cones use: on the tuning rows 8 and 10 (16 -> 25, 17 -> 25)
+      # landmark_tau 0.5 swaps a heel or a foot for an elbow or the nose and gave 0.101 (165 flipped triangles) and
+      # 0.066 against 0.056 and 0.063 (bench/results/quality_shrec19_rows8-14_landmark_tau.md, _rows8_10_tau03.md)
+      cone_selection: {landmark_tau: 0.3}
   tosca_noniso:
     adapter: tosca_noniso
     root: ../shared/data/tosca_noniso

@@ -297,7 +297,7 @@ def match_fit(V_t, F_t, dense_map, vertex_map) -> float:
     """How closely a distilled dense map follows the vertex map it was distilled from: the mean 3D distance
     between each source vertex's image and its matched vertex, / sqrt(area) of the target.
 
-    refine-map's second distillation fits h to the refined vertex maps; on FAUST its maps lie 0.015-0.021 from them,
+    refine-map's second distillation fits h to the refined vertex maps; on FAUST its maps lie 0.010-0.018 from them,
     on TOSCA's gorilla -> human pairs 0.05-0.15. Where h settled into another map instead (TOSCA 8_gorilla_05 ->
     8_woman_08: the gorilla's head onto a woman's arm beside it, Acc 0.116 -> 0.216) it lies 0.22."""
     return mean_displacement(V_t, F_t, dense_map, vertex_map_to_dense(vertex_map, len(V_t), F_t))

@@ -520,7 +520,9 @@ properties:
           0.0243, 0.0201 and 0.0233; at 0.5 a wrist or an elbow replaces one: 0.0193, 0.0197, 0.0184. TOSCA's 16 pairs
           whose cones change: tuning half 0.123 -> 0.076 (8_gorilla_02 -> 8_woman_09 0.404 -> 0.077), held-out half
           0.071 -> 0.076; all 89 rows 0.084 -> 0.080 (bench/results/quality_tosca_noniso_89rows_landmark_tau.md).
-          SHREC'07: no pair changes.
+          SHREC'07: no pair changes. SHREC'19 keeps 0.3 (its dataset override in config.yaml): its tuning rows 8 and
+          10 gave 0.101 (165 flipped triangles) and 0.066 at 0.5, 0.056 and 0.063 at 0.3
+          (bench/results/quality_shrec19_rows8_10_tau03.md).
       landmark_tau_min:
         type: number
         exclusiveMinimum: 0
@@ -976,7 +978,7 @@ properties:
           into another map, e.g. a gorilla's head laid onto a woman's arm beside it, close in 3D but not on the
           surface (TOSCA 8_gorilla_05 -> 8_woman_08, Acc 0.116 -> 0.216 at 0.224). Chosen on TOSCA's tuning
           half: between its largest fit of a refinement that helped (0.151) and that pair's 0.224; FAUST's
-          refined maps lie 0.015-0.021 from their matches, SHREC'07's up to 0.118, SHREC'19's 0.027
+          refined maps lie 0.010-0.018 from their matches, SHREC'07's up to 0.118, SHREC'19's up to 0.054
           (bench/results/checks_<dataset>.md).
       iterations:
         type: integer

@@ -201,6 +201,7 @@ refine_map:
   final_check_max_ratio: 1.5
   final_check_max_increase: 0.02
   final_check_max_fit: 0.19   # ... or where h does not follow its own refined correspondences (TOSCA's tuning half)
+  final_check_max_extra_flipped: 0.01  # ... or where the refined maps fold this fraction of A's triangles more
   iterations: 4000
   lr: 1.0e-3
   n_matches: 512

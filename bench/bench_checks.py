@@ -10,8 +10,10 @@ For each pair of the chosen rows:
   numbers (``nssm.maps.refine.match_disagreement`` of distill-map's and of refine-map's maps: the artifact's own where
   its final check ran, else recomputed from the stored maps, so older artifacts are scored too), how far the refined
   maps lie from the refined vertex maps they were distilled from (``nssm.maps.refine.match_fit``, the same way; not
-  known where the artifact stored distill-map's maps) and its verdict under the current config, beside the Acc of
-  distill-map's and of refine-map's maps (``evaluate-nssm_distill``, ``evaluate-nssm``).
+  known where the artifact stored distill-map's maps), the flipped triangles in the square left by the refined maps
+  and by distill-map's untangled the same way (the artifact's ``n_flipped_distill`` where it has one, else recomputed
+  where the refined maps fold), and its verdict under the current config, beside the Acc of distill-map's and of
+  refine-map's maps (``evaluate-nssm_distill``, ``evaluate-nssm``).
 
     python bench/bench_checks.py --dataset tosca_noniso --rows 0-3,46-49 --results /tmp/T --cones --out bench/results/checks_tosca_noniso.md
 
@@ -57,7 +59,8 @@ def main() -> None:
 
     from nssm.artifact import read_artifact
     from nssm.config import stage_params
-    from nssm.maps.refine import directions_pass, final_check, fit_check, match_disagreement, match_fit
+    from nssm.maps.refine import directions_pass, final_check, fit_check, flip_check, match_disagreement, match_fits
+    from nssm.stages.refine_map import distill_maps
     from nssm.stages.cone_selection import pair_cones
 
     cfg, entry, chosen = dev_rows(args.dataset, args.rows)
@@ -69,12 +72,14 @@ def main() -> None:
              __doc__.split("\n\n")[1].replace("\n", " "), "",
              f"Final check: rejected where refined > {refine_params['final_check_max_ratio']:g} x distill-map's and more "
              f"than {refine_params['final_check_max_increase']:g} farther, or where a refined map lies more than "
-             f"{refine_params['final_check_max_fit']:g} from its refined vertex map; require_both_directions: "
+             f"{refine_params['final_check_max_fit']:g} from its refined vertex map, or where the refined maps fold more than "
+             f"{refine_params['final_check_max_extra_flipped']:g} of A's triangles beyond distill-map's; require_both_directions: "
              f"{refine_params['require_both_directions']}.", ""]
     header = ["row", "half", "pair"]
     if args.cones:
         header += ["selection (landmarks)", "stored cones' error", "matches' cones' error"]
-    header += ["A -> B / B -> A passed", "disagreement distill / refined (ratio)", "fit A -> B / B -> A", "verdict now",
+    header += ["A -> B / B -> A passed", "disagreement distill / refined (ratio)", "fit A -> B / B -> A",
+               "flipped refined / distill (of A's)", "verdict now",
                "Acc distill / refined"]
     lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     stored_all, matches_all = [], []
@@ -111,22 +116,33 @@ def main() -> None:
         if "match_fit_ab" in r.attrs:
             fits = {"ab": float(r.attrs["match_fit_ab"]), "ba": float(r.attrs["match_fit_ba"])}
         elif bool(r.attrs["refined"]):  # an older artifact that kept its refined maps
-            fits = {tag: match_fit(Vt, Ft, (r[f"map_{tag}_face"], r[f"map_{tag}_bary"]), r[f"zoomout_vertex_{tag}"])
-                    for tag, Vt, Ft in (("ab", VB, FB), ("ba", VA, FA))}
+            fits = match_fits(VA, FA, VB, FB, r, {tag: r[f"zoomout_vertex_{tag}"] for tag in ("ab", "ba")})
+        flips = None  # (refined, distill-map's untangled): known where refine-map kept its refined maps or recorded their flips
+        n_refined = r.attrs.get("n_flipped_refined", r.attrs["n_flipped"] if bool(r.attrs["refined"]) else None)
+        if n_refined is not None:
+            n_distill = r.attrs.get("n_flipped_distill")
+            if n_distill is None and n_refined > 0:  # not recorded: only a fold needs it
+                n_distill = distill_maps(d, pair / "cut-slim-A.h5", pair / "cut-slim-B.h5", refine_params["untangle"])[1]["n_flipped"]
+            flips = (int(n_refined), None if n_distill is None else int(n_distill))
         if not directions_pass(*passed, refine_params["require_both_directions"]):
             verdict = "distill-map's (directions)"
         elif final_check(before, after, refine_params["final_check_max_ratio"], refine_params["final_check_max_increase"]):
             verdict = "distill-map's (final check)"
         elif fits is None:
             verdict = "distill-map's (stored; fit unknown)"
-        elif fit_check({t: f for t, f in fits.items() if passed[t == "ba"]}, refine_params["final_check_max_fit"]):
+        elif fit_check(fits, refine_params["final_check_max_fit"], {"ab": passed[0], "ba": passed[1]}):
             verdict = "distill-map's (fit)"
+        elif flips is None:
+            verdict = "distill-map's (stored; flips unknown)"
+        elif flips[0] > 0 and flip_check(*flips, len(FA), refine_params["final_check_max_extra_flipped"]):
+            verdict = "distill-map's (flips)"
         else:
             verdict = "refined"
         acc = [f"{h5py.File(pair / f'evaluate-{method}.h5', 'r').attrs['acc']:.3f}" if (pair / f"evaluate-{method}.h5").exists()
                else "-" for method in ("nssm_distill", "nssm")]  # a run may not have evaluated distill-map's map
         cells += [" / ".join("yes" if p else "no" for p in passed), f"{before:.3f} / {after:.3f} ({after / before:.2f})",
-                  f"{fits['ab']:.3f} / {fits['ba']:.3f}" if fits else "-", verdict, f"{acc[0]} / {acc[1]}"]
+                  f"{fits['ab']:.3f} / {fits['ba']:.3f}" if fits else "-",
+                  f"{flips[0]} / {'-' if flips[1] is None else flips[1]} (of {len(FA)})" if flips else "-", verdict, f"{acc[0]} / {acc[1]}"]
         lines.append("| " + " | ".join(cells) + " |")
     if args.cones:
         lines += ["", f"Cone errors over the {len(chosen)} pairs: stored mean {np.mean(stored_all):.3f} (range "

@@ -303,14 +303,40 @@ def match_fit(V_t, F_t, dense_map, vertex_map) -> float:
     return mean_displacement(V_t, F_t, dense_map, vertex_map_to_dense(vertex_map, len(V_t), F_t))
 
 
-def fit_check(fits: dict, max_fit: float) -> str | None:
+def match_fits(V_a, F_a, V_b, F_b, dense_maps, vertex_maps) -> dict:
+    """:func:`match_fit` of both directions, ``{"ab": ..., "ba": ...}``: ``dense_maps`` holds ``map_ab_face``,
+    ``map_ab_bary``, ``map_ba_face``, ``map_ba_bary`` (an artifact or a dict), ``vertex_maps`` each direction's
+    refined vertex map."""
+    return {tag: match_fit(V_t, F_t, (dense_maps[f"map_{tag}_face"], dense_maps[f"map_{tag}_bary"]), vertex_maps[tag])
+            for tag, V_t, F_t in (("ab", V_b, F_b), ("ba", V_a, F_a))}
+
+
+def fit_check(fits: dict, max_fit: float, accepted: dict | None = None) -> str | None:
     """Why the refined maps lose to distill-map's for not following their own matches (``fits``: direction ->
-    :func:`match_fit`), or None."""
+    :func:`match_fit`), or None. With ``accepted`` (direction -> bool) only the directions h was fitted to count."""
+    if accepted is not None:
+        fits = {tag: fit for tag, fit in fits.items() if accepted[tag]}
     worst = max(fits, key=fits.get, default=None)
     if worst is not None and fits[worst] > max_fit:
         name = {"ab": "A -> B", "ba": "B -> A"}.get(worst, worst)
         return (f"the refined {name} map lies {fits[worst]:.3f} sqrt(area) from the refined correspondences it was "
                 f"distilled from (mean; more than {max_fit:g}): h found another map")
+    return None
+
+
+def flip_check(n_refined: int, n_distill: int, n_triangles: int, max_extra: float) -> str | None:
+    """Why the refined maps lose to distill-map's for folding more of A's ``n_triangles`` triangles in the square
+    (``n_refined`` and ``n_distill`` flipped, both after the same untangling): more than ``max_extra`` of them (a
+    fraction) beyond distill-map's; or None.
+
+    A fold that untangling cannot repair covers part of B twice and leaves another part uncovered: on SHREC'07
+    225 -> 224 the refined h folded 313 of A's 12148 triangles in one patch (Bij 0.028, Acc 0.091) where
+    distill-map's folded none (Bij 0.001, Acc 0.082). A handful more is not worth distill-map's larger error:
+    TOSCA 8_gorilla_02 -> 8_woman_09 keeps 1 (Acc 0.077 against 0.114)."""
+    extra = n_refined - n_distill
+    if extra > max_extra * n_triangles:
+        return (f"the refined maps leave {n_refined} of A's {n_triangles} triangles flipped in the square, "
+                f"distill-map's {n_distill}: more than {max_extra:g} of them beyond")
     return None
 
 

@@ -36,7 +36,7 @@ LAYOUTS = (
             "One per pair. ZoomOut (pyFM) guided by distill-map's dense maps (refine_map.start), checked per direction without ground "
             "truth (3D inversions, displacement from our map; nssm.maps.refine), then B laid out again with its cones at the "
             "refined images of A's (attr `relayout_b`) and h distilled afresh with the accepted refined vertex "
-            "correspondences as matches; the final dense maps as in distill-map. Where both directions are rejected, or the final check finds the refined maps far farther from the fuzzy matches than distill-map's (attr `final_check`), distill-map's maps are kept (attr `refined` false)."
+            "correspondences as matches; the final dense maps as in distill-map. Where both directions are rejected, or the final check finds the refined maps far farther from the fuzzy matches than distill-map's, far from their own refined correspondences, or folding many more triangles (attr `final_check`), distill-map's maps are kept (attr `refined` false)."
         ),
         fields=DENSE_MAP_FIELDS + (
             Field("zoomout_vertex_ab", "int64", ("n_a",), "ZoomOut's vertex map A -> B (our map's nearest vertex if rejected)"),
@@ -56,6 +56,10 @@ LAYOUTS = (
             ("match_fit_ab", "(where the final check ran) mean 3D distance of the refined A -> B map from the refined vertex "
                              "map it was distilled from, / sqrt(area(B)) (nssm.maps.refine.match_fit)"),
             ("match_fit_ba", "the same for B -> A, / sqrt(area(A))"),
+            ("n_flipped_refined", "(where the final check ran) flipped triangles of the refined maps in the square, "
+                                  "after untangling (n_flipped is of the maps kept)"),
+            ("n_flipped_distill", "(where the final check ran and the refined maps have flipped triangles) those of "
+                                  "distill-map's maps, untangled the same way (refine_map.final_check_max_extra_flipped)"),
             ("accepted_ab", "the A -> B refinement passed the check"),
             ("accepted_ba", "the B -> A refinement passed the check"),
             ("reason_ab", "why (accepted, or what failed)"),
@@ -116,7 +120,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         read_cut_side,
         result_arrays,
     )
-    from nssm.maps.refine import (directions_pass, final_check, fit_check, match_disagreement, match_fit,
+    from nssm.maps.refine import (directions_pass, final_check, fit_check, flip_check, match_disagreement, match_fits,
                                   refine_dense_maps, vertex_matches)
     from nssm.views.pose import landmark_names_json
 
@@ -196,17 +200,20 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         m = read_artifact(inputs["matches"], "lift-matches", fields=["src_face", "src_bary", "tgt_face", "tgt_bary"])
         before, after = (match_disagreement(VA, FA, VB, FB, maps, m) for maps in (d, arrays))
         attrs.update(match_disagreement_distill=before, match_disagreement_refined=after)
-        fits = {tag: match_fit(Vt, Ft, (arrays[f"map_{tag}_face"], arrays[f"map_{tag}_bary"]), ref[f"vertex_{tag}"])
-                for tag, Vt, Ft in (("ab", VB, FB), ("ba", VA, FA))}
-        attrs.update(match_fit_ab=fits["ab"], match_fit_ba=fits["ba"])
-        used = {tag: fit for tag, fit in fits.items() if ref[f"accepted_{tag}"]}  # the directions h was fitted to
+        fits = match_fits(VA, FA, VB, FB, arrays, {tag: ref[f"vertex_{tag}"] for tag in ("ab", "ba")})
+        attrs.update(match_fit_ab=fits["ab"], match_fit_ba=fits["ba"], n_flipped_refined=stats["n_flipped"])
         why = (final_check(before, after, params["final_check_max_ratio"], params["final_check_max_increase"])
-               or fit_check(used, params["final_check_max_fit"]))
+               or fit_check(fits, params["final_check_max_fit"], {tag: bool(ref[f"accepted_{tag}"]) for tag in ("ab", "ba")}))
+        distill_own = None
+        if not why and stats["n_flipped"] > 0:  # distill-map's maps untangled the same way, to compare folds with
+            distill_own = distill_maps(d, cut_a_path, cut_b_path, params["untangle"])
+            attrs["n_flipped_distill"] = distill_own[1]["n_flipped"]
+            why = flip_check(stats["n_flipped"], distill_own[1]["n_flipped"], len(FA), params["final_check_max_extra_flipped"])
         attrs["final_check"] = f"rejected: {why}; distill-map's maps kept" if why else "passed"
         if why:
             log.warning("refine-map: %s; keeping distill-map's maps", why)
             refined, relaid = False, False
-            kept, stats, cones_b = distill_maps(d, cut_a_path, cut_b_path, params["untangle"])
+            kept, stats, cones_b = distill_own or distill_maps(d, cut_a_path, cut_b_path, params["untangle"])
             arrays = {k: v for k, v in arrays.items() if k in ("zoomout_vertex_ab", "zoomout_vertex_ba")} | kept
             attrs.update(stats)
             relayout_reason = f"{relayout_reason}; then undone by the final check"

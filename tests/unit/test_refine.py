@@ -242,3 +242,37 @@ def test_fit_check_rejects_the_direction_farthest_from_its_matches():
     why = fit_check({"ab": 0.12, "ba": 0.224}, max_fit=0.19)
     assert why is not None and "B -> A" in why and "0.224" in why and "0.19" in why
     assert fit_check({}, max_fit=0.19) is None  # no direction was distilled from
+    # only the directions h was fitted to: a rejected direction's stored vertex map is our own map's
+    assert fit_check({"ab": 0.12, "ba": 0.224}, max_fit=0.19, accepted={"ab": True, "ba": False}) is None
+    assert "A -> B" in fit_check({"ab": 0.3, "ba": 0.224}, max_fit=0.19, accepted={"ab": True, "ba": False})
+
+
+def test_match_fits_scores_each_direction_on_its_own_target():
+    from nssm.maps.refine import match_fit, match_fits
+
+    V, F = ellipsoid(2)
+    VB = V * 2.0  # B twice A's size: its fit is divided by sqrt(area(B)), four times A's area
+    n = len(V)
+    mirrored = np.array([int(np.argmin(np.linalg.norm(V + v, axis=1))) for v in V])
+    dense_ab, dense_ba = vertex_map_to_dense(mirrored, n, F), vertex_map_to_dense(np.arange(n), n, F)
+    maps = {"map_ab_face": dense_ab[0], "map_ab_bary": dense_ab[1], "map_ba_face": dense_ba[0], "map_ba_bary": dense_ba[1]}
+    fits = match_fits(V, F, VB, F, maps, {"ab": np.arange(n), "ba": np.arange(n)})
+    assert fits["ba"] == pytest.approx(0, abs=1e-12)
+    assert fits["ab"] == pytest.approx(match_fit(VB, F, dense_ab, np.arange(n)), rel=1e-12)
+    assert fits["ab"] == pytest.approx(match_fit(V, F, dense_ab, np.arange(n)), rel=1e-9)  # scale-free
+
+
+@pytest.mark.parametrize("n_refined, n_distill, rejected", [
+    (313, 0, True),  # SHREC'07 225 -> 224: one fold of 313 of 12148 triangles (2.6 %), distill-map's none
+    (120, 49, False),  # SHREC'07 45 -> 44 at 10794 triangles: 0.7 % more
+    (1, 0, False),
+    (49, 120, False),  # fewer folds than distill-map's is never a reason
+])
+def test_flip_check_rejects_only_many_more_folds_than_distill_maps(n_refined, n_distill, rejected):
+    from nssm.maps.refine import flip_check
+
+    n_triangles = 12148 if n_refined == 313 else 10794
+    why = flip_check(n_refined, n_distill, n_triangles, max_extra=0.01)
+    assert (why is not None) is rejected
+    if rejected:
+        assert f"{n_refined} of A's {n_triangles}" in why and "0.01" in why

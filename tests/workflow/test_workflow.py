@@ -398,6 +398,7 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
         assert refined.attrs["refined"] and refined.attrs["n_flipped"] == 0
         # the final check measured how closely h followed its refined correspondences (0.010-0.011 here at 80dcde2)
         assert refined.attrs["final_check"] == "passed" and max(refined.attrs["match_fit_ab"], refined.attrs["match_fit_ba"]) < 0.05
+        assert refined.attrs["n_flipped_refined"] == 0 and "n_flipped_distill" not in refined.attrs  # no fold to compare
         # the demo also makes the pair's figures and a page, and ends on the summary naming them
         assert (pair / "figures" / "transfer.png").is_file() and (tmp_path / "results/bench/demo.html").is_file()
         summary = out.stdout.split("=== nssm summary ===", 1)[1]

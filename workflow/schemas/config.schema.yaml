@@ -949,7 +949,8 @@ properties:
           farther from the pair's fuzzy matches (median 3D distance of each match's source image from its
           target, both directions, / sqrt(area); nssm.maps.refine.match_disagreement): more than
           final_check_max_ratio times and final_check_max_increase farther, or where they do not follow
-          their own refined correspondences (final_check_max_fit). The artifact records the numbers
+          their own refined correspondences (final_check_max_fit), or where they fold many more of A's
+          triangles in the square (final_check_max_extra_flipped). The artifact records the numbers
           and the verdict (attr final_check). The per-direction checks (inversions, displacement) pass maps
           that went astray: TOSCA 8_gorilla_03 -> 8_woman_02 with landmark cones, Acc 0.084 -> 0.557 at 2.5
           times the disagreement; SHREC'07 62 -> 63 (0.069 -> 0.092) at 1.56.
@@ -980,6 +981,21 @@ properties:
           half: between its largest fit of a refinement that helped (0.151) and that pair's 0.224; FAUST's
           refined maps lie 0.010-0.018 from their matches, SHREC'07's up to 0.118, SHREC'19's up to 0.054
           (bench/results/checks_<dataset>.md).
+      final_check_max_extra_flipped:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 0.01
+        description: >
+          The final check also keeps distill-map's maps where the refined ones leave more flipped triangles
+          in the square than distill-map's, both untangled the same way (attrs n_flipped, n_flipped_distill),
+          by more than this fraction of A's triangles (nssm.maps.refine.flip_check). A fold untangling
+          cannot repair covers part of B twice: SHREC'07 225 -> 224 (tuning half) folded 313 of A's 12148
+          triangles in one patch, Bij 0.028 and Acc 0.091, where distill-map's maps fold none (Bij 0.001, Acc
+          0.082). Chosen on SHREC'07's tuning half, the only rows with such folds: 45 -> 44 folds 120 of 10794
+          where distill-map's fold 49 (0.7 % more) and keeps the refined maps, Acc 0.056 against 0.088; on
+          TOSCA, FAUST and SHREC'19 (landmark_tau 0.3) no refined map folds more than one triangle
+          (bench/results/checks_flips_<dataset>.md).
       iterations:
         type: integer
         minimum: 1

@@ -33,6 +33,10 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "bench"))
 
 
+# the verdict column's names of the final check's criteria (nssm.maps.refine.FINAL_CHECK_CRITERIA)
+VERDICT_NAMES = {"matches": "final check", "fit": "fit", "flips": "flips"}
+
+
 def cone_errors(VA, VB, FB, gx, gy, cones_a, cones_b, sqrt_area_b) -> np.ndarray:
     """Geodesic distance on B between each cone of B and the ground truth's image of the cone of A."""
     from scipy.spatial import cKDTree
@@ -59,8 +63,8 @@ def main() -> None:
 
     from nssm.artifact import read_artifact
     from nssm.config import stage_params
-    from nssm.maps.refine import directions_pass, final_check, fit_check, flip_check, match_disagreement, match_fits
-    from nssm.stages.refine_map import distill_maps
+    from nssm.maps.distill import distilled_maps
+    from nssm.maps.refine import directions_pass, final_verdict, match_disagreement, match_fits
     from nssm.stages.cone_selection import pair_cones
 
     cfg, entry, chosen = dev_rows(args.dataset, args.rows)
@@ -122,22 +126,19 @@ def main() -> None:
         if n_refined is not None:
             n_distill = r.attrs.get("n_flipped_distill")
             if n_distill is None and n_refined > 0:  # not recorded: only a fold needs it
-                n_distill = distill_maps(d, pair / "cut-slim-A.h5", pair / "cut-slim-B.h5", refine_params["untangle"])[1]["n_flipped"]
+                n_distill = distilled_maps(d, pair / "cut-slim-A.h5", pair / "cut-slim-B.h5", refine_params["untangle"])[1]["n_flipped"]
             flips = (int(n_refined), None if n_distill is None else int(n_distill))
         if not directions_pass(*passed, refine_params["require_both_directions"]):
             verdict = "distill-map's (directions)"
-        elif final_check(before, after, refine_params["final_check_max_ratio"], refine_params["final_check_max_increase"]):
-            verdict = "distill-map's (final check)"
-        elif fits is None:
-            verdict = "distill-map's (stored; fit unknown)"
-        elif fit_check(fits, refine_params["final_check_max_fit"], {"ab": passed[0], "ba": passed[1]}):
-            verdict = "distill-map's (fit)"
-        elif flips is None:
-            verdict = "distill-map's (stored; flips unknown)"
-        elif flips[0] > 0 and flip_check(*flips, len(FA), refine_params["final_check_max_extra_flipped"]):
-            verdict = "distill-map's (flips)"
         else:
-            verdict = "refined"
+            rejected = final_verdict(before, after, fits, {"ab": passed[0], "ba": passed[1]},
+                                     flips[0] if flips else None, lambda: flips[1], len(FA), refine_params)
+            if rejected is None:
+                verdict = "refined"
+            elif rejected[1] is None:
+                verdict = f"distill-map's (stored; {rejected[0]} unknown)"
+            else:
+                verdict = f"distill-map's ({VERDICT_NAMES[rejected[0]]})"
         acc = [f"{h5py.File(pair / f'evaluate-{method}.h5', 'r').attrs['acc']:.3f}" if (pair / f"evaluate-{method}.h5").exists()
                else "-" for method in ("nssm_distill", "nssm")]  # a run may not have evaluated distill-map's map
         cells += [" / ".join("yes" if p else "no" for p in passed), f"{before:.3f} / {after:.3f} ({after / before:.2f})",

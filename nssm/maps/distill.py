@@ -818,6 +818,25 @@ def stored_map_net(artifact) -> MapNet:
     return h
 
 
+def distilled_maps(artifact, cut_a_path, cut_b_path, untangle: bool) -> tuple[dict, dict, np.ndarray]:
+    """A distill-map artifact's maps as refine-map stores them where it keeps them: ``(arrays, stats, cones_b)``,
+    with :data:`DENSE_MAP_KEYS`, ``mapped_uv_a`` and ``h_weights``, their :func:`map_stats`, and B's cones. With
+    ``untangle`` the maps are read off its h again with the folds repaired (refine-map's ``untangle``), so they
+    compare with refined maps extracted the same way."""
+    from nssm.artifact import read_artifact
+
+    if untangle:
+        cut_a, art_a = read_cut_side(cut_a_path)
+        cut_b, art_b = read_cut_side(cut_b_path)
+        maps = extract_maps(stored_map_net(artifact), cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
+                            int(art_b["vertex_origin"].max()) + 1, untangle_folds=True)
+        arrays = {k: maps[k] for k in DENSE_MAP_KEYS + ("mapped_uv_a",)} | {"h_weights": artifact["h_weights"]}
+        return arrays, map_stats(maps), np.asarray(json.loads(art_b.attrs["cones"]), np.int64)
+    cones_b = np.asarray(json.loads(read_artifact(cut_b_path, "cut-slim", fields=[]).attrs["cones"]), np.int64)
+    return ({k: artifact[k] for k in DENSE_MAP_KEYS + ("mapped_uv_a", "h_weights")},
+            {k: int(artifact.attrs[k]) for k in MAP_STATS}, cones_b)
+
+
 def result_arrays(result: DistillResult, cut_a: CutSide, cut_b: CutSide, n_a: int, n_b: int, *,
                   untangle_folds: bool = False) -> tuple[dict, dict]:
     """What an artifact stores of a trained h: the dense maps both ways (:func:`extract_maps`), the loss

@@ -354,3 +354,40 @@ def final_check(before: float, after: float, max_ratio: float, max_increase: flo
         return (f"the refined maps lie {after:.3f} sqrt(area) from the fuzzy matches (median), distill-map's "
                 f"{before:.3f}: more than {max_ratio:g} times and {max_increase:g} farther")
     return None
+
+
+# the final check's criteria, in the order refine-map applies them (:func:`final_verdict`)
+FINAL_CHECK_CRITERIA = ("matches", "fit", "flips")
+
+
+def final_verdict(before: float, after: float, fits: dict | None, accepted: dict, n_flipped: int | None,
+                  distill_flipped, n_triangles: int, params: dict) -> tuple[str, str | None] | None:
+    """refine-map's final check: ``(criterion, why)`` of the first of :data:`FINAL_CHECK_CRITERIA` that keeps
+    distill-map's maps, or None where the refined maps pass them all.
+
+    - ``"matches"``: :func:`final_check` of the median distances from the fuzzy matches, ``before`` (distill-map's
+      maps) and ``after`` (the refined ones);
+    - ``"fit"``: :func:`fit_check` of ``fits`` (direction -> :func:`match_fit`), counting the ``accepted``
+      directions (direction -> bool) only;
+    - ``"flips"``: :func:`flip_check` of the refined maps' ``n_flipped`` of A's ``n_triangles`` against
+      ``distill_flipped()``, distill-map's after the same untangling: a callable, since it costs an extraction of
+      distill-map's maps and only refined maps that fold and pass the other criteria need it.
+
+    ``params`` holds refine-map's ``final_check_max_ratio``, ``final_check_max_increase``, ``final_check_max_fit``
+    and ``final_check_max_extra_flipped``. ``fits`` or ``n_flipped`` None means unknown (an artifact written before
+    the criterion): ``(criterion, None)`` for the first criterion that could not be judged."""
+    why = final_check(before, after, params["final_check_max_ratio"], params["final_check_max_increase"])
+    if why:
+        return "matches", why
+    if fits is None:
+        return "fit", None
+    why = fit_check(fits, params["final_check_max_fit"], accepted)
+    if why:
+        return "fit", why
+    if n_flipped is None:
+        return "flips", None
+    if n_flipped > 0:
+        why = flip_check(n_flipped, distill_flipped(), n_triangles, params["final_check_max_extra_flipped"])
+        if why:
+            return "flips", why
+    return None

@@ -9,6 +9,7 @@ Checkpoints beside the output.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import logging
 from pathlib import Path
@@ -116,12 +117,13 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         MapNetConfig,
         SurfaceInputError,
         distill,
+        distilled_maps,
         map_net_config,
         read_cut_side,
         result_arrays,
     )
-    from nssm.maps.refine import (directions_pass, final_check, fit_check, flip_check, match_disagreement, match_fits,
-                                  refine_dense_maps, vertex_matches)
+    from nssm.maps.refine import (directions_pass, final_verdict, match_disagreement, match_fits, refine_dense_maps,
+                                  vertex_matches)
     from nssm.views.pose import landmark_names_json
 
     intake_a_path, intake_b_path, cut_a_path, cut_b_path = (inputs[k] for k in ("intake_a", "intake_b", "cut_a", "cut_b"))
@@ -191,7 +193,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
                      device=device_name(device),
                      n_refined_matches=int(len(matches["src_face"])))
     else:
-        kept, stats, cones_b = distill_maps(d, cut_a_path, cut_b_path, params["untangle"])
+        kept, stats, cones_b = distilled_maps(d, cut_a_path, cut_b_path, params["untangle"])
         arrays.update(kept)
         attrs.update(stats, iterations=0, train_seconds=0.0, device="none", n_refined_matches=0)
         checkpoint = None
@@ -202,18 +204,18 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         attrs.update(match_disagreement_distill=before, match_disagreement_refined=after)
         fits = match_fits(VA, FA, VB, FB, arrays, {tag: ref[f"vertex_{tag}"] for tag in ("ab", "ba")})
         attrs.update(match_fit_ab=fits["ab"], match_fit_ba=fits["ba"], n_flipped_refined=stats["n_flipped"])
-        why = (final_check(before, after, params["final_check_max_ratio"], params["final_check_max_increase"])
-               or fit_check(fits, params["final_check_max_fit"], {tag: bool(ref[f"accepted_{tag}"]) for tag in ("ab", "ba")}))
-        distill_own = None
-        if not why and stats["n_flipped"] > 0:  # distill-map's maps untangled the same way, to compare folds with
-            distill_own = distill_maps(d, cut_a_path, cut_b_path, params["untangle"])
-            attrs["n_flipped_distill"] = distill_own[1]["n_flipped"]
-            why = flip_check(stats["n_flipped"], distill_own[1]["n_flipped"], len(FA), params["final_check_max_extra_flipped"])
+        # distill-map's maps untangled the same way: extracted at most once, where a fold needs them or they are kept
+        distill_own = functools.cache(lambda: distilled_maps(d, cut_a_path, cut_b_path, params["untangle"]))
+        verdict = final_verdict(before, after, fits, {tag: bool(ref[f"accepted_{tag}"]) for tag in ("ab", "ba")},
+                                stats["n_flipped"], lambda: distill_own()[1]["n_flipped"], len(FA), params)
+        if distill_own.cache_info().currsize:
+            attrs["n_flipped_distill"] = distill_own()[1]["n_flipped"]
+        why = verdict[1] if verdict else None
         attrs["final_check"] = f"rejected: {why}; distill-map's maps kept" if why else "passed"
         if why:
             log.warning("refine-map: %s; keeping distill-map's maps", why)
             refined, relaid = False, False
-            kept, stats, cones_b = distill_own or distill_maps(d, cut_a_path, cut_b_path, params["untangle"])
+            kept, stats, cones_b = distill_own()
             arrays = {k: v for k, v in arrays.items() if k in ("zoomout_vertex_ab", "zoomout_vertex_ba")} | kept
             attrs.update(stats)
             relayout_reason = f"{relayout_reason}; then undone by the final check"
@@ -227,24 +229,6 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     log.info("refine-map: %s (A->B %s; B->A %s); flipped %d, overlap %d", "refined" if refined else "kept distill-map's maps",
              ref["reason_ab"], ref["reason_ba"], stats["n_flipped"], stats["n_overlap"])
     return attrs
-
-
-def distill_maps(d, cut_a_path, cut_b_path, untangle: bool):
-    """distill-map's maps as refine-map's own: ``(arrays, stats, cones_b)``; with ``untangle`` read off its h
-    again with the folds repaired."""
-    from nssm.artifact import read_artifact
-    from nssm.maps.distill import DENSE_MAP_KEYS, MAP_STATS, extract_maps, map_stats, read_cut_side, stored_map_net
-
-    if untangle:
-        cut_a, art_a = read_cut_side(cut_a_path)
-        cut_b, art_b = read_cut_side(cut_b_path)
-        maps = extract_maps(stored_map_net(d), cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
-                            int(art_b["vertex_origin"].max()) + 1, untangle_folds=True)
-        arrays = {k: maps[k] for k in DENSE_MAP_KEYS + ("mapped_uv_a",)} | {"h_weights": d["h_weights"]}
-        return arrays, map_stats(maps), np.asarray(json.loads(art_b.attrs["cones"]), np.int64)
-    cones_b = np.asarray(json.loads(read_artifact(cut_b_path, "cut-slim", fields=[]).attrs["cones"]), np.int64)
-    return ({k: d[k] for k in DENSE_MAP_KEYS + ("mapped_uv_a", "h_weights")}, {k: int(d.attrs[k]) for k in MAP_STATS},
-            cones_b)
 
 
 def relayout_b(VA, FA, VB, FB, art_a, art_b, ref: dict, matches: dict, max_cone_move: float):

@@ -276,3 +276,45 @@ def test_flip_check_rejects_only_many_more_folds_than_distill_maps(n_refined, n_
     assert (why is not None) is rejected
     if rejected:
         assert f"{n_refined} of A's {n_triangles}" in why and "0.01" in why
+
+
+FINAL_PARAMS = {"final_check_max_ratio": 1.5, "final_check_max_increase": 0.02, "final_check_max_fit": 0.19,
+                "final_check_max_extra_flipped": 0.01}
+
+
+@pytest.mark.parametrize("before, after, fits, n_flipped, distill_flipped, expected", [
+    (0.05, 0.05, {"ab": 0.02, "ba": 0.03}, 0, None, None),  # passes all: no extraction of distill-map's maps
+    (0.05, 0.20, {"ab": 0.30, "ba": 0.03}, 500, None, "matches"),  # the first criterion wins, the rest unjudged
+    (0.05, 0.05, {"ab": 0.30, "ba": 0.03}, 500, None, "fit"),
+    (0.05, 0.05, {"ab": 0.02, "ba": 0.03}, 313, 0, "flips"),  # 313 of 12148 beyond distill-map's none
+    (0.05, 0.05, {"ab": 0.02, "ba": 0.03}, 120, 100, None),
+])
+def test_final_verdict_applies_the_criteria_in_order_and_extracts_only_where_a_fold_needs_it(
+        before, after, fits, n_flipped, distill_flipped, expected):
+    from nssm.maps.refine import FINAL_CHECK_CRITERIA, final_verdict
+
+    calls = []
+
+    def distill_count():
+        calls.append(1)
+        assert distill_flipped is not None, "distill-map's folds extracted where no criterion needs them"
+        return distill_flipped
+
+    verdict = final_verdict(before, after, fits, {"ab": True, "ba": True}, n_flipped, distill_count, 12148, FINAL_PARAMS)
+    if expected is None:
+        assert verdict is None
+    else:
+        criterion, why = verdict
+        assert criterion == expected and criterion in FINAL_CHECK_CRITERIA and why
+    assert len(calls) == (1 if distill_flipped is not None else 0)
+
+
+def test_final_verdict_names_the_first_criterion_an_older_artifact_cannot_be_judged_by():
+    from nssm.maps.refine import final_verdict
+
+    never = lambda: pytest.fail("distill-map's folds asked for")  # noqa: E731
+    assert final_verdict(0.05, 0.05, None, {"ab": True, "ba": True}, None, never, 100, FINAL_PARAMS) == ("fit", None)
+    assert final_verdict(0.05, 0.05, {"ab": 0.02, "ba": 0.02}, {"ab": True, "ba": True}, None, never, 100,
+                         FINAL_PARAMS) == ("flips", None)
+    # a rejection by the matches needs neither
+    assert final_verdict(0.05, 0.2, None, {"ab": True, "ba": True}, None, never, 100, FINAL_PARAMS)[0] == "matches"

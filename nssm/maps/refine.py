@@ -14,7 +14,7 @@ right on a third of the FAUST pairs. Started from *our* map it inherits our orie
      three descriptors more: B's coordinate functions paired with their pull-backs ``Pi X_B`` through
      our map. WKS alone is blind to left and right (a reflection preserves it); our map's image
      coordinates are not, and, projected on 30 eigenfunctions, their noise is filtered out. Then
-     ZoomOut as the baseline runs it (30 -> 100 in steps of 5);
+     ZoomOut in the baseline's steps of 5, from 30 to ``k_final`` (100, the baseline's own end);
    * ``our_map``: the functional map read off our map, ``C = Phi_A^T M_A Pi Phi_B`` at ``k_init``
      eigenfunctions, then ZoomOut to ``k_final`` in steps of ``step``. It stays closer to our map and
      inherits its errors: on FAUST tr_reg_004 -> tr_reg_009 (our map 0.159) it reached 0.127 where
@@ -52,8 +52,8 @@ log = logging.getLogger(__name__)
 class RefineParams:
     """``start``: ``guided`` or ``our_map`` (module docstring); ``guide_weight``: scale of the guiding
     descriptors against WKS's (each column has unit L2 norm before it); ``landmark_weight``: the same for the
-    body landmarks' proximity fields (``guided`` only; where the pair shares landmarks); ``k_init``: eigenfunctions of the functional map read off our map; ``k_final``: after ZoomOut
-    (``step`` per iteration); ``max_inv_increase``: largest allowed rise of the 3D inversion fraction
+    body landmarks' proximity fields (``guided`` only; where the pair shares landmarks); ``k_init``: eigenfunctions of the functional map read off our map (``our_map`` only); ``k_final``: after
+    ZoomOut (both starts; ``step`` per iteration with ``our_map``, the preset's 5 with ``guided``); ``max_inv_increase``: largest allowed rise of the 3D inversion fraction
     over our map's; ``max_displacement``: largest allowed mean distance (sqrt(area) of B) between a
     vertex's image under our map and under the refined one; ``area_normalize``: both shapes scaled to unit
     area before the spectral part, as pyFM's documentation loads meshes (``TriMesh(..., area_normalize=True)``).
@@ -128,7 +128,8 @@ def guided_zoomout(V_src, F_src, V_tgt, F_tgt, pullback: sp.csr_matrix, params: 
     # a small mesh has fewer eigenpairs than the preset asks for: fewer processed, fewer ZoomOut steps
     k_max = min(pre["k_process"], len(V_src) - 2, len(V_tgt) - 2)
     pre = dict(pre, k_process=k_max, k_descr=min(128, k_max))
-    zoom = dict(zoom, nit=max(0, min(zoom["nit"], (k_max - fit["K"]) // zoom["step"])))
+    # ZoomOut from the fit's size to params.k_final in the preset's steps (30 -> 100 in 14 steps of 5 is the preset's own)
+    zoom = dict(zoom, nit=max(0, (min(params.k_final, k_max) - fit["K"]) // zoom["step"]))
     # pyFM's point-to-point map goes from mesh2 to mesh1: the target is mesh1
     fm = FunctionalMapping(TriMesh(np.asarray(V_tgt, np.float64), np.asarray(F_tgt, np.int64)),
                            TriMesh(np.asarray(V_src, np.float64), np.asarray(F_src, np.int64)))

@@ -133,6 +133,30 @@ def test_guided_start_keeps_the_orientation_of_our_map():
     assert np.mean(guided == identity) > 0.97
 
 
+@pytest.mark.parametrize("k_final, nit", [(100, 14), (60, 6), (20, 0)])
+def test_guided_zoomout_ends_at_k_final_in_the_presets_steps(monkeypatch, k_final, nit):
+    """k_final 100 is the zoomout baseline's own 30 -> 100 in 14 steps of 5; a smaller k_final stops earlier."""
+    from pyFM.functional import FunctionalMapping
+
+    from nssm.baselines.zoomout import seeded_default_rng
+    from nssm.maps.refine import guided_zoomout
+
+    calls = []
+    original = FunctionalMapping.zoomout_refine
+
+    def recorded(self, *args, **kwargs):
+        calls.append(kwargs)
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(FunctionalMapping, "zoomout_refine", recorded)
+    V, F = ellipsoid(2)
+    pull = pullback_matrix(*identity_map(len(V), F), F, len(V))
+    with seeded_default_rng(0):
+        vmap = guided_zoomout(V, F, V, F, pull, RefineParams(k_final=k_final))
+    assert [(c["nit"], c["step"]) for c in calls] == [(nit, 5)]
+    assert np.mean(vmap == np.arange(len(V))) > 0.97
+
+
 def test_start_must_be_known():
     with pytest.raises(ValueError, match="refine_map.start"):
         RefineParams(start="zoomout")

@@ -867,8 +867,8 @@ properties:
         description: >
           ZoomOut's start. guided: the functional map the zoomout baseline fits (pyFM's README: WKS,
           30 x 30, orientation term) with B's coordinate functions and their pull-backs through our map as
-          three more descriptors, so that our map decides left from right; then ZoomOut 30 -> 100 as the
-          baseline runs it (k_init, k_final and step are not used). our_map: the functional map read off our
+          three more descriptors, so that our map decides left from right; then ZoomOut from 30 to k_final
+          in the baseline's steps of 5 (k_init and step are not used). our_map: the functional map read off our
           dense map at k_init eigenfunctions, ZoomOut to k_final (bench/results/refine_start_faust_r.md).
       guide_weight:
         type: number
@@ -895,7 +895,8 @@ properties:
         type: integer
         minimum: 2
         default: 100
-        description: start our_map - eigenfunctions after ZoomOut.
+        description: >
+          Eigenfunctions after ZoomOut (both starts; 100 is the zoomout baseline's own end).
       step:
         type: integer
         minimum: 1

@@ -217,6 +217,7 @@ refine_map:
   untangle: true
   outlier_every: 0
   outlier_fraction: 0.0
+  max_round_trip: 0.0         # > 0: refined correspondences whose round trip misses by more are not distilled from
   seed: 0
 
 evaluate:

@@ -231,18 +231,40 @@ def nearest_vertex(V_t, F_t, dense) -> np.ndarray:
 
 
 def vertex_matches(vertex_ab: np.ndarray, vertex_ba: np.ndarray, FA: np.ndarray, FB: np.ndarray,
-                   use_ab: bool = True, use_ba: bool = True) -> dict:
-    """Matches (src on A, tgt on B, as face + one-hot barycentric) from vertex maps A -> B and B -> A."""
+                   use_ab: bool = True, use_ba: bool = True, keep: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
+    """Matches (src on A, tgt on B, as face + one-hot barycentric) from vertex maps A -> B and B -> A; with
+    ``keep = (on A (n_A,) bool, on B (n_B,) bool)`` only the source vertices of each direction it marks
+    (:func:`round_trip_keep`)."""
     nA, nB = len(vertex_ab), len(vertex_ba)
+    keep_a, keep_b = keep if keep is not None else (np.ones(nA, bool), np.ones(nB, bool))
     src, tgt = [], []
     if use_ab:
-        src.append(np.arange(nA)), tgt.append(np.asarray(vertex_ab, np.int64))
+        src.append(np.flatnonzero(keep_a)), tgt.append(np.asarray(vertex_ab, np.int64)[keep_a])
     if use_ba:
-        src.append(np.asarray(vertex_ba, np.int64)), tgt.append(np.arange(nB))
+        src.append(np.asarray(vertex_ba, np.int64)[keep_b]), tgt.append(np.flatnonzero(keep_b))
     src, tgt = np.concatenate(src), np.concatenate(tgt)
     sf, sb = vertex_map_to_dense(src, nA, FA)
     tf, tb = vertex_map_to_dense(tgt, nB, FB)
     return {"src_face": sf, "src_bary": sb, "tgt_face": tf, "tgt_bary": tb}
+
+
+def round_trip_errors(V_s: np.ndarray, F_s: np.ndarray, vertex_st: np.ndarray, vertex_ts: np.ndarray) -> np.ndarray:
+    """``(n_s,)``: how far each source vertex lands from itself after the vertex maps there and back
+    (``vertex_ts[vertex_st[i]]``), 3D, in sqrt(area) of the source."""
+    V_s = np.asarray(V_s, np.float64)
+    back = np.asarray(vertex_ts, np.int64)[np.asarray(vertex_st, np.int64)]
+    return np.linalg.norm(V_s[back] - V_s, axis=1) / np.sqrt(face_areas(V_s, F_s).sum())
+
+
+def round_trip_keep(VA, FA, VB, FB, vertex_ab, vertex_ba, max_round_trip: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(on A (n_A,) bool, on B (n_B,) bool)``: the refined correspondences whose round trip through the other
+    direction's vertex map returns within ``max_round_trip`` sqrt(area) of where it began (all where 0). Where
+    ZoomOut collapses a patch of one shape onto a few vertices of the other, only one vertex of the patch comes
+    back to itself, so its many-to-one matches drop out and h interpolates there instead."""
+    if max_round_trip <= 0:
+        return np.ones(len(vertex_ab), bool), np.ones(len(vertex_ba), bool)
+    return (round_trip_errors(VA, FA, vertex_ab, vertex_ba) <= max_round_trip,
+            round_trip_errors(VB, FB, vertex_ba, vertex_ab) <= max_round_trip)
 
 
 def transferred_cones(cones_a, VA, vertex_ab, vertex_ba, use_ab: bool) -> np.ndarray:

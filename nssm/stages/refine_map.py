@@ -123,7 +123,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         result_arrays,
     )
     from nssm.maps.refine import (directions_pass, final_verdict, match_disagreement, match_fits, refine_dense_maps,
-                                  vertex_matches)
+                                  round_trip_keep, vertex_matches)
     from nssm.views.pose import landmark_names_json
 
     intake_a_path, intake_b_path, cut_a_path, cut_b_path = (inputs[k] for k in ("intake_a", "intake_b", "cut_a", "cut_b"))
@@ -157,7 +157,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         cut_a, art_a = read_cut_side(cut_a_path)
         cut_b, art_b = read_cut_side(cut_b_path)
         cones_b = np.asarray(json.loads(art_b.attrs["cones"]), np.int64)
-        matches = vertex_matches(ref["vertex_ab"], ref["vertex_ba"], FA, FB, ref["accepted_ab"], ref["accepted_ba"])
+        keep = round_trip_keep(VA, FA, VB, FB, ref["vertex_ab"], ref["vertex_ba"], params["max_round_trip"])
+        matches = vertex_matches(ref["vertex_ab"], ref["vertex_ba"], FA, FB, ref["accepted_ab"], ref["accepted_ba"], keep)
         dparams = d.params
         surfaces = None
         if dparams.get("surface", "pl") == "neural":

@@ -342,3 +342,26 @@ def test_final_verdict_names_the_first_criterion_an_older_artifact_cannot_be_jud
                          FINAL_PARAMS) == ("flips", None)
     # a rejection by the matches needs neither
     assert final_verdict(0.05, 0.2, None, {"ab": True, "ba": True}, None, never, 100, FINAL_PARAMS)[0] == "matches"
+
+
+def test_round_trip_keeps_the_consistent_correspondences_and_drops_a_collapsed_patch():
+    """Identity maps both ways come back exactly; where A -> B sends a patch of A onto one vertex of B, B -> A
+    brings that vertex back to one vertex of the patch only, so the rest of the patch is dropped."""
+    from nssm.maps.refine import round_trip_errors, round_trip_keep, vertex_matches
+
+    V, F = ellipsoid(2)
+    n = len(V)
+    identity = np.arange(n)
+    assert np.allclose(round_trip_errors(V, F, identity, identity), 0.0)
+    patch = np.flatnonzero(np.linalg.norm(V - V[0], axis=1) < 0.3)
+    assert 3 < len(patch) < n // 4
+    vertex_ab = identity.copy()
+    vertex_ab[patch] = 0  # the patch collapses onto B's vertex 0, whose B -> A image is A's vertex 0
+    keep_a, keep_b = round_trip_keep(V, F, V, F, vertex_ab, identity, max_round_trip=0.02)
+    assert set(np.flatnonzero(~keep_a)) == set(patch) - {0}
+    # B -> A is the identity, but A -> B sends the patch's images on to B's vertex 0: the same vertices drop on B
+    assert set(np.flatnonzero(~keep_b)) == set(patch) - {0}
+    matches = vertex_matches(vertex_ab, identity, F, F, keep=(keep_a, keep_b))
+    assert len(matches["src_face"]) == 2 * (n - (len(patch) - 1))
+    # 0 turns the filter off
+    assert all(k.all() for k in round_trip_keep(V, F, V, F, vertex_ab, identity, max_round_trip=0.0))

@@ -1120,6 +1120,14 @@ properties:
         maximum: 1
         default: 0.0
         description: Fraction of the remaining matches dropped at each outlier step.
+      max_round_trip:
+        type: number
+        minimum: 0
+        default: 0.0
+        description: >
+          Distil only from the refined correspondences that come back within this distance (3D, sqrt(area)
+          of their own shape) after the other direction's ZoomOut vertex map: where ZoomOut collapses a patch
+          onto a few vertices, only one vertex of the patch returns to itself. 0 keeps them all.
       seed:
         type: integer
         default: 0

@@ -57,9 +57,9 @@ datasets:
       # so does fitting it harder: the default weights gave 0.205 there and 971 flips on row 1
       # (bench/results/quality_tosca_noniso_refine_weights.md), so TOSCA keeps distill-map's constant weights
       # ... and ZoomOut's vertex maps collapse patches there: distilling only from the correspondences whose round
-      # trip comes back within 0.1 sqrt(area) took 18 rows from 0.087 to 0.082 (14 tune rows 0.085 -> 0.083, 4 held
-      # out 0.093 -> 0.077; 9 better, 3 worse), Bij 0.008 -> 0.007 (bench/results/quality_tosca_noniso_round_trip01.md,
-      # _round_trip01_more.md; 0.05 gave the same on the first 8 rows, _round_trip005.md)
+      # trip comes back within 0.1 sqrt(area) took 24 rows from 0.085 to 0.081 (16 tune rows 0.082 -> 0.080, 8 held
+      # out 0.090 -> 0.082; 12 better, 5 worse), Bij 0.0075 -> 0.0069 (bench/results/quality_tosca_noniso_round_trip01.md,
+      # _round_trip01_more.md, _round_trip01_6more.md; 0.05 gave the same on the first 8 rows, _round_trip005.md)
       refine_map: {iterations: 2000, weight_matches: 1.0e+4, weight_cones: 1.0e+6, weight_seamless: 1.0e+6,
                    constraint_growth: 1.0, max_round_trip: 0.1}
 

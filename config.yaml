@@ -222,6 +222,7 @@ refine_map:
   outlier_every: 0
   outlier_fraction: 0.0
   max_round_trip: 0.0         # > 0: refined correspondences whose round trip misses by more are not distilled from
+  rounds: 1                   # > 1: refine again from the last round's maps while each round passes the final check
   seed: 0
 
 evaluate:

@@ -461,6 +461,7 @@ def _constraint_scale(params: DistillParams, it: int) -> float:
 
 
 def _save_checkpoint(path, state: dict):
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)  # a stage run by hand into a new folder
     tmp = f"{path}.tmp{os.getpid()}"
     torch.save(state, tmp)
     os.replace(tmp, path)  # atomic on POSIX: a reader sees the old or the new file, never half

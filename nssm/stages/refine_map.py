@@ -3,7 +3,8 @@ without ground truth: no orientation reversal, no large move away from our map);
 out again with its cones at the refined images of A's (``relayout_b``), and h distilled afresh onto that
 layout with the accepted refined correspondences as matches (or, with ``relayout_b`` false, from
 distill-map's weights on cut-slim's layout), so the final dense maps A -> B and B -> A are seamless again.
-Checkpoints beside the output.
+With ``rounds`` above 1 the same is done again from the last round's maps while each round passes the final
+check (a round that fails it leaves the previous round's maps, or distill-map's). Checkpoints beside the output.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ LAYOUTS = (
             "One per pair. ZoomOut (pyFM) guided by distill-map's dense maps (refine_map.start), checked per direction without ground "
             "truth (3D inversions, displacement from our map; nssm.maps.refine), then B laid out again with its cones at the "
             "refined images of A's (attr `relayout_b`) and h distilled afresh with the accepted refined vertex "
-            "correspondences as matches; the final dense maps as in distill-map. Where both directions are rejected, or the final check finds the refined maps far farther from the fuzzy matches than distill-map's, far from their own refined correspondences, or folding many more triangles (attr `final_check`), distill-map's maps are kept (attr `refined` false)."
+            "correspondences as matches; the final dense maps as in distill-map. Where both directions are rejected, or the final check finds the refined maps far farther from the fuzzy matches than distill-map's, far from their own refined correspondences, or folding many more triangles (attr `final_check`), distill-map's maps are kept (attr `refined` false). With refine_map.rounds above 1 each further round starts ZoomOut from the last passed round's maps and is checked against them the same way; the scalar attrs of ZoomOut and the final check, and the `zoomout_vertex_*` fields, are the last round's that ran (attr `rounds`), the maps the last passed round's (attr `rounds_refined`)."
         ),
         fields=DENSE_MAP_FIELDS + (
             Field("zoomout_vertex_ab", "int64", ("n_a",), "ZoomOut's vertex map A -> B (our map's nearest vertex if rejected)"),
@@ -50,8 +51,13 @@ LAYOUTS = (
         attrs=(
             ("refined", "true when both directions were accepted (one with refine_map.require_both_directions false), h was "
                         "distilled again and the final check passed"),
-            ("final_check", "passed, rejected (why; distill-map's maps kept), nothing refined, or off (refine_map.final_check)"),
-            ("match_disagreement_distill", "median 3D distance of distill-map's maps from the fuzzy matches, / sqrt(area) "
+            ("final_check", "passed, rejected (why; whose maps were kept), nothing refined, or off (refine_map.final_check): the "
+                    "verdict that decided the maps kept (round_checks_json: every round's)"),
+            ("rounds", "refinement rounds run (refine_map.rounds; fewer where a round refined nothing or failed the final check)"),
+            ("rounds_refined", "the round whose maps were kept (0: distill-map's)"),
+            ("round_checks_json", "each round's final check verdict, in order"),
+            ("match_disagreement_distill", "median 3D distance of the maps the last round started from (distill-map's in "
+                                           "round 1) from the fuzzy matches, / sqrt(area) "
                                            "(nssm.maps.refine.match_disagreement; absent when nothing was refined)"),
             ("match_disagreement_refined", "the same for the refined maps"),
             ("match_fit_ab", "(where the final check ran) mean 3D distance of the refined A -> B map from the refined vertex "
@@ -60,7 +66,8 @@ LAYOUTS = (
             ("n_flipped_refined", "(where the final check ran) flipped triangles of the refined maps in the square, "
                                   "after untangling (n_flipped is of the maps kept)"),
             ("n_flipped_distill", "(where the final check ran and the refined maps have flipped triangles) those of "
-                                  "distill-map's maps, untangled the same way (refine_map.final_check_max_extra_flipped)"),
+                                  "the maps the round falls back to (distill-map's, untangled the same way; a later round: the previous round's) "
+                                  "(refine_map.final_check_max_extra_flipped)"),
             ("accepted_ab", "the A -> B refinement passed the check"),
             ("accepted_ba", "the B -> A refinement passed the check"),
             ("reason_ab", "why (accepted, or what failed)"),
@@ -74,9 +81,9 @@ LAYOUTS = (
             *MAP_STAT_ATTRS,
             ("relayout_b", "B was cut and laid out again with its cones at the refined images of A's, h distilled afresh"),
             ("relayout_reason", "what was done about B's layout, and why"),
-            ("iterations", "iterations of the second distillation (0 when nothing was distilled; kept where the final "
-                           "check undid it, as the time was spent)"),
-            ("train_seconds", "seconds of its training loop (0 when nothing was distilled; kept likewise)"),
+            ("iterations", "iterations of the second distillation, summed over the rounds (0 when nothing was distilled; "
+                           "kept where the final check undid it, as the time was spent)"),
+            ("train_seconds", "seconds of its training loops, summed likewise (0 when nothing was distilled)"),
             ("device", "where its training loop ran: cpu or cuda:N (the config key device); none when nothing "
                        "was distilled"),
             ("n_refined_matches", "matches it was distilled from"),
@@ -108,12 +115,30 @@ def refine_distill_params(params: dict, distill_params: dict, warm_start: bool):
     )
 
 
+@dataclasses.dataclass
+class KeptMaps:
+    """The maps refine-map would store if it stopped now: distill-map's (``round`` 0) or those of the last
+    refined round that passed the final check, with what a further round starts from: B's layout h maps onto
+    (``cut_b``, ``cones_b``), h's configuration and weights, and the surfaces h was fitted against."""
+
+    round: int
+    arrays: dict  # DENSE_MAP_KEYS, mapped_uv_a, h_weights (and the loss curves, for a refined round)
+    stats: dict  # nssm.maps.distill.map_stats
+    cones_b: np.ndarray
+    cut_b: object
+    config: object  # nssm.maps.distill.MapNetConfig
+    surfaces: tuple | None
+    relaid: bool
+    relayout_reason: str
+
+
 def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     import torch
 
     from nssm.accel import device_name, torch_device
     from nssm.artifact import read_artifact, write_artifact
     from nssm.maps.distill import (
+        DENSE_MAP_KEYS,
         MapNetConfig,
         SurfaceInputError,
         distill,
@@ -134,40 +159,57 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     b = read_artifact(intake_b_path, "intake")
     d = read_artifact(distill_path, "distill-map")
     VA, FA, VB, FB = a["vertices"], a["faces"], b["vertices"], b["faces"]
-    map_ab = (d["map_ab_face"], d["map_ab_bary"])
-    map_ba = (d["map_ba_face"], d["map_ba_bary"])
     landmarks, columns = shared_landmark_fields(inputs.get("features_a"), inputs.get("features_b"), len(VA), len(VB))
-    ref = refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, refine_params(params), landmarks)
-    accepted = (bool(ref["accepted_ab"]), bool(ref["accepted_ba"]))
-    refined = directions_pass(*accepted, params["require_both_directions"])
-    if any(accepted) and not refined:
-        log.warning("refine-map: only one direction passed the check (A->B %s; B->A %s): keeping distill-map's maps "
-                    "(refine_map.require_both_directions)", ref["reason_ab"], ref["reason_ba"])
-    arrays = {"zoomout_vertex_ab": ref["vertex_ab"], "zoomout_vertex_ba": ref["vertex_ba"]}
-    attrs = {k: ref[k] for k in ("accepted_ab", "accepted_ba", "reason_ab", "reason_ba", "inv_ab_before",
-                                 "inv_ab_after", "inv_ba_before", "inv_ba_after", "displacement_ab",
-                                 "displacement_ba")}
-    attrs["zoomout_seconds"] = float(ref["seconds"])
-    attrs["landmark_columns_json"] = landmark_names_json(columns)
     features = {k: inputs[k] for k in ("features_a", "features_b") if inputs.get(k)}
     inputs = {"intake_a": intake_a_path, "intake_b": intake_b_path, "cut_a": cut_a_path, "cut_b": cut_b_path,
               "distill": distill_path, "matches": inputs["matches"], **({"surface_b": surface_b_path} if surface_b_path else {}), **features}
-    relaid, relayout_reason = False, "nothing refined"
-    if refined:
+    # distill-map's maps untangled the same way: extracted at most once, where a fold needs them or they are kept
+    distill_own = functools.cache(lambda: distilled_maps(d, cut_a_path, cut_b_path, params["untangle"]))
+    dparams = d.params
+    checkpoint = ctx.checkpoint_path(out)
+    checkpoints = []
+    device = torch_device(ctx.device)
+    guide = {k: d[k] for k in DENSE_MAP_KEYS}  # the maps a round's ZoomOut starts from
+    kept = None  # KeptMaps of the last refined round that passed (None: distill-map's, extracted when needed)
+    arrays, attrs, verdicts = {}, {}, []
+    iterations, train_seconds, n_rounds = 0, 0.0, 0
+    for round_no in range(1, params["rounds"] + 1):
+        n_rounds = round_no
+        ref = refine_dense_maps(VA, FA, VB, FB, (guide["map_ab_face"], guide["map_ab_bary"]),
+                                (guide["map_ba_face"], guide["map_ba_bary"]), refine_params(params), landmarks)
+        accepted = (bool(ref["accepted_ab"]), bool(ref["accepted_ba"]))
+        refined = directions_pass(*accepted, params["require_both_directions"])
+        if any(accepted) and not refined:
+            log.warning("refine-map: only one direction passed the check (A->B %s; B->A %s): keeping %s maps "
+                        "(refine_map.require_both_directions)", ref["reason_ab"], ref["reason_ba"], _whose(kept))
+        # what the artifact reports of ZoomOut and its checks is the last round's
+        arrays = {"zoomout_vertex_ab": ref["vertex_ab"], "zoomout_vertex_ba": ref["vertex_ba"]}
+        attrs = {k: ref[k] for k in ("accepted_ab", "accepted_ba", "reason_ab", "reason_ba", "inv_ab_before",
+                                     "inv_ab_after", "inv_ba_before", "inv_ba_after", "displacement_ab",
+                                     "displacement_ba")}
+        attrs["zoomout_seconds"] = float(ref["seconds"])
+        attrs["landmark_columns_json"] = landmark_names_json(columns)
+        if not refined:
+            verdicts.append("nothing refined")
+            break
         cut_a, art_a = read_cut_side(cut_a_path)
         cut_b, art_b = read_cut_side(cut_b_path)
-        cones_b = np.asarray(json.loads(art_b.attrs["cones"]), np.int64)
+        if kept is None:
+            cones_b = np.asarray(json.loads(art_b.attrs["cones"]), np.int64)
+            surfaces = None
+            if dparams.get("surface", "pl") == "neural":
+                from nssm.maps.neural_surface import FrozenSurface
+                from nssm.maps.neural_surface import read_surface
+
+                if surface_b_path is None:
+                    raise SurfaceInputError("distill-map used surface: neural: give refine-map the overfit-fB artifact (--surface-b)")
+                surfaces = (None, FrozenSurface(read_surface(surface_b_path, "B")))
+            base_config, base_weights = map_net_config(d), d["h_weights"]
+        else:  # a further round: a warm start continues the kept round's h on its layout of B
+            cut_b, cones_b, surfaces = kept.cut_b, kept.cones_b, kept.surfaces
+            base_config, base_weights = kept.config, kept.arrays["h_weights"]
         keep = round_trip_keep(VA, FA, VB, FB, ref["vertex_ab"], ref["vertex_ba"], params["max_round_trip"])
         matches = vertex_matches(ref["vertex_ab"], ref["vertex_ba"], FA, FB, ref["accepted_ab"], ref["accepted_ba"], keep)
-        dparams = d.params
-        surfaces = None
-        if dparams.get("surface", "pl") == "neural":
-            from nssm.maps.neural_surface import FrozenSurface
-            from nssm.maps.neural_surface import read_surface
-
-            if surface_b_path is None:
-                raise SurfaceInputError("distill-map used surface: neural: give refine-map the overfit-fB artifact (--surface-b)")
-            surfaces = (None, FrozenSurface(read_surface(surface_b_path, "B")))
         octaves = params["fourier_octaves"]
         new_cut_b, new_cones_b, relayout_reason = None, None, "off (refine_map.relayout_b false)"
         if params["relayout_b"]:
@@ -178,58 +220,78 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
             cut_b, cones_b = new_cut_b, new_cones_b
             config = dataclasses.replace(map_net_config(d), width=params["h_width"])
             start, surfaces = None, None
-        elif octaves:  # a fresh h with Fourier input features: no warm start (another architecture)
+        elif octaves and kept is None:  # a fresh h with Fourier input features: no warm start (another architecture)
             config, start = MapNetConfig(fourier_octaves=octaves, width=params["h_width"]), None
         else:
-            config, start = map_net_config(d), d["h_weights"]
+            config, start = base_config, base_weights
         dp = refine_distill_params(params, dparams, warm_start=start is not None)
-        checkpoint = ctx.checkpoint_path(out)
-        device = torch_device(ctx.device)
-        result = distill(cut_a, cut_b, matches, dp, seed=params["seed"], checkpoint_path=checkpoint,
+        round_checkpoint = checkpoint if round_no == 1 else checkpoint.with_name(f"{out.name}.round{round_no}.checkpoint")
+        checkpoints.append(round_checkpoint)
+        result = distill(cut_a, cut_b, matches, dp, seed=params["seed"], checkpoint_path=round_checkpoint,
                          model_config=config, surfaces=surfaces, initial_weights=start, device=device)
+        iterations, train_seconds = iterations + int(result.iterations), train_seconds + float(result.seconds)
         refined_arrays, stats = result_arrays(result, cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
                                               int(art_b["vertex_origin"].max()) + 1, untangle_folds=params["untangle"])
-        arrays.update(refined_arrays)
-        attrs.update(stats, iterations=int(result.iterations), train_seconds=float(result.seconds),
-                     device=device_name(device),
-                     n_refined_matches=int(len(matches["src_face"])))
-    else:
-        kept, stats, cones_b = distilled_maps(d, cut_a_path, cut_b_path, params["untangle"])
-        arrays.update(kept)
-        attrs.update(stats, iterations=0, train_seconds=0.0, device="none", n_refined_matches=0)
-        checkpoint = None
-    attrs["final_check"] = "off" if not params["final_check"] else "nothing refined"
-    if refined and params["final_check"]:
+        candidate = KeptMaps(round_no, refined_arrays, stats, cones_b, cut_b, result.model_config, surfaces, relaid,
+                             relayout_reason)
+        attrs.update(device=device_name(device), n_refined_matches=int(len(matches["src_face"])))
+        if not params["final_check"]:
+            verdicts.append("off")
+            kept, guide = candidate, refined_arrays
+            continue
         m = read_artifact(inputs["matches"], "lift-matches", fields=["src_face", "src_bary", "tgt_face", "tgt_bary"])
-        before, after = (match_disagreement(VA, FA, VB, FB, maps, m) for maps in (d, arrays))
+        before, after = (match_disagreement(VA, FA, VB, FB, maps, m) for maps in (guide, refined_arrays))
         attrs.update(match_disagreement_distill=before, match_disagreement_refined=after)
-        fits = match_fits(VA, FA, VB, FB, arrays, {tag: ref[f"vertex_{tag}"] for tag in ("ab", "ba")})
+        fits = match_fits(VA, FA, VB, FB, refined_arrays, {tag: ref[f"vertex_{tag}"] for tag in ("ab", "ba")})
         attrs.update(match_fit_ab=fits["ab"], match_fit_ba=fits["ba"], n_flipped_refined=stats["n_flipped"])
-        # distill-map's maps untangled the same way: extracted at most once, where a fold needs them or they are kept
-        distill_own = functools.cache(lambda: distilled_maps(d, cut_a_path, cut_b_path, params["untangle"]))
+        # the maps this round falls back to: distill-map's (extracted only where a fold needs them) or the last round's
+        kept_flipped = ((lambda: distill_own()[1]["n_flipped"]) if kept is None else (lambda: kept.stats["n_flipped"]))
         verdict = final_verdict(before, after, fits, {tag: bool(ref[f"accepted_{tag}"]) for tag in ("ab", "ba")},
-                                stats["n_flipped"], lambda: distill_own()[1]["n_flipped"], len(FA), params)
-        if distill_own.cache_info().currsize:
-            attrs["n_flipped_distill"] = distill_own()[1]["n_flipped"]
+                                stats["n_flipped"], kept_flipped, len(FA), params)
+        if kept is not None or distill_own.cache_info().currsize:
+            attrs["n_flipped_distill"] = kept_flipped()
         why = verdict[1] if verdict else None
-        attrs["final_check"] = f"rejected: {why}; distill-map's maps kept" if why else "passed"
         if why:
-            log.warning("refine-map: %s; keeping distill-map's maps", why)
-            refined, relaid = False, False
-            kept, stats, cones_b = distill_own()
-            arrays = {k: v for k, v in arrays.items() if k in ("zoomout_vertex_ab", "zoomout_vertex_ba")} | kept
-            attrs.update(stats)
+            log.warning("refine-map: round %d: %s; keeping %s maps", round_no, why, _whose(kept))
+            verdicts.append(f"rejected: {why}; {_whose(kept)} maps kept")
+            break
+        verdicts.append("passed")
+        kept, guide = candidate, refined_arrays
+    last = verdicts[-1]
+    if kept is None:
+        maps, stats, cones_b = distill_own()
+        if last != "nothing refined":
             relayout_reason = f"{relayout_reason}; then undone by the final check"
-    attrs.update(refined=refined, relayout_b=relaid, relayout_reason=relayout_reason)
+        else:
+            relayout_reason = "nothing refined"
+    else:
+        maps, stats, cones_b = kept.arrays, kept.stats, kept.cones_b
+        relayout_reason = kept.relayout_reason
+        if kept.round < n_rounds:
+            relayout_reason += f" (round {kept.round}; round {n_rounds}: {last})"
+    arrays.update(maps)
+    attrs.update(stats, iterations=iterations, train_seconds=train_seconds)
+    attrs.setdefault("device", "none")
+    attrs.setdefault("n_refined_matches", 0)
+    # the verdict that decided the maps kept: a round that found nothing to refine decides nothing
+    decisive = verdicts[kept.round - 1] if kept is not None and last == "nothing refined" else last
+    attrs["final_check"] = decisive if params["final_check"] else "off"
+    refined = kept is not None
+    attrs.update(refined=refined, relayout_b=refined and kept.relaid, relayout_reason=relayout_reason,
+                 rounds=n_rounds, rounds_refined=kept.round if refined else 0, round_checks_json=json.dumps(verdicts))
     arrays["cones_b"] = cones_b
-    attrs["h_config_json"] = json.dumps(result.model_config.__dict__) if refined else d.attrs["h_config_json"]
+    attrs["h_config_json"] = json.dumps(kept.config.__dict__) if refined else d.attrs["h_config_json"]
     write_artifact(out, "refine-map", arrays, params=params, seed=params["seed"], inputs=inputs, attrs=attrs,
                    code_fingerprint=ctx.fingerprint, clock=ctx.clock)
-    if checkpoint is not None:
-        checkpoint.unlink(missing_ok=True)
-    log.info("refine-map: %s (A->B %s; B->A %s); flipped %d, overlap %d", "refined" if refined else "kept distill-map's maps",
+    for path in checkpoints:
+        path.unlink(missing_ok=True)
+    log.info("refine-map: %s (A->B %s; B->A %s); flipped %d, overlap %d", f"round {kept.round}'s maps" if refined else "kept distill-map's maps",
              ref["reason_ab"], ref["reason_ba"], stats["n_flipped"], stats["n_overlap"])
     return attrs
+
+
+def _whose(kept) -> str:
+    return "distill-map's" if kept is None else f"round {kept.round}'s"
 
 
 def relayout_b(VA, FA, VB, FB, art_a, art_b, ref: dict, matches: dict, max_cone_move: float):

@@ -1,5 +1,6 @@
 """The Snakemake DAG: job lists, schema rejection, the rerun rules, and a smoke run on the toy pair."""
 
+import json
 import os
 import re
 import shutil
@@ -399,6 +400,8 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
         # the final check measured how closely h followed its refined correspondences (0.010-0.011 here at 80dcde2)
         assert refined.attrs["final_check"] == "passed" and max(refined.attrs["match_fit_ab"], refined.attrs["match_fit_ba"]) < 0.05
         assert refined.attrs["n_flipped_refined"] == 0 and "n_flipped_distill" not in refined.attrs  # no fold to compare
+        assert refined.attrs["rounds"] == refined.attrs["rounds_refined"] == 1  # refine_map.rounds' default
+        check_further_rounds(pair, tmp_path, tmp_path / "rounds")
         # the demo also makes the pair's figures and a page, and ends on the summary naming them
         assert (pair / "figures" / "transfer.png").is_file() and (tmp_path / "results/bench/demo.html").is_file()
         summary = out.stdout.split("=== nssm summary ===", 1)[1]
@@ -407,6 +410,40 @@ def test_smoke_run_on_the_toy_pair(tmp_path):
         assert row.group(4).endswith("creature_A/creature_B/refine-map.h5")
         assert "figures/ transfer.png, transfer_A.ply, transfer_B.ply" in summary
         assert "report: results/bench/demo.html" in summary
+
+
+def check_further_rounds(pair, workdir, out_dir):
+    """refine-map with refine_map.rounds 2 on the demo's artifacts (fewer iterations): round 2 starts ZoomOut from
+    round 1's final maps, so its final check measures against exactly what round 1 measured of its own refined
+    maps; a round that fails the check leaves round 1's maps bit for bit."""
+    from nssm.cli import Context
+    from nssm.stages import refine_map
+
+    stored = read_artifact(pair / "refine-map.h5", "refine-map")
+    inputs = {role: workdir / entry["path"] for role, entry in json.loads(stored.attrs["inputs_json"]).items()}
+    runs = {}
+    for rounds in (1, 2):
+        params = {**stored.params, "iterations": 300, "rounds": rounds}
+        refine_map.run(inputs, out_dir / f"refine-map-{rounds}.h5", params, Context())
+        runs[rounds] = read_artifact(out_dir / f"refine-map-{rounds}.h5", "refine-map")
+    one, two = runs[1], runs[2]
+    assert one.attrs["rounds"] == 1 and json.loads(one.attrs["round_checks_json"]) == [one.attrs["final_check"]]
+    checks = json.loads(two.attrs["round_checks_json"])
+    assert checks[0] == one.attrs["final_check"] and len(checks) == two.attrs["rounds"]
+    if one.attrs["final_check"] != "passed":  # nothing to go on from: the same maps as one round
+        assert two.attrs["rounds"] == 1 and two.attrs["rounds_refined"] == 0
+        return
+    assert two.attrs["rounds"] == 2 and two.attrs["iterations"] in (300, 600)
+    if checks[1] != "nothing refined":
+        assert two.attrs["iterations"] == 600
+        assert two.attrs["match_disagreement_distill"] == one.attrs["match_disagreement_refined"]
+    kept = "map_ab_face", "map_ab_bary", "map_ba_face", "map_ba_bary", "h_weights"
+    same = all(np.array_equal(one[k], two[k]) for k in kept)
+    if checks[1] == "passed":
+        assert two.attrs["rounds_refined"] == 2 and not same and two.attrs["refined"]
+    else:
+        assert two.attrs["rounds_refined"] == 1 and same and two.attrs["refined"]
+        assert checks[1] == "nothing refined" or checks[1].endswith("; round 1's maps kept")
 
 
 def identity_h_accuracy(toy, pair) -> float:

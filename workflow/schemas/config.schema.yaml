@@ -1128,6 +1128,15 @@ properties:
           Distil only from the refined correspondences that come back within this distance (3D, sqrt(area)
           of their own shape) after the other direction's ZoomOut vertex map: where ZoomOut collapses a patch
           onto a few vertices, only one vertex of the patch returns to itself. 0 keeps them all.
+      rounds:
+        type: integer
+        minimum: 1
+        default: 1
+        description: >
+          Refinement rounds. Each round after the first runs ZoomOut again (its guide the last round's final
+          maps instead of distill-map's), lays B out again and distils h afresh, and is checked by the final
+          check against the round before; a round that fails it, or refines nothing, ends the rounds and
+          leaves the last passed round's maps. Each round costs about as much as the first.
       seed:
         type: integer
         default: 0

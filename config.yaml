@@ -62,7 +62,9 @@ datasets:
       # _round_trip01_more.md, _round_trip01_6more.md; 0.05 gave the same on the first 8 rows, _round_trip005.md)
       # ... and a second round from the first round's maps took the five refined tune rows of 0, 24, 30, 46, 52, 64,
       # 66, 90 from 0.044 / 0.085 / 0.088 / 0.069 / 0.091 to 0.044 / 0.079 / 0.075 / 0.056 / 0.079 (the other three
-      # keep distill-map's maps; a /tmp script at 190f78b, bench/results/quality_tosca_noniso_rounds2.md)
+      # keep distill-map's maps; bench/results/quality_tosca_noniso_rounds2.md); 24 rows 0.081 -> 0.079 (16 tune
+      # 0.080 -> 0.077, 8 held out 0.082 -> 0.081; 11 better, 4 worse), for a second refine-map round's time
+      # (quality_tosca_noniso_rounds2_24rows.md)
       refine_map: {iterations: 2000, weight_matches: 1.0e+4, weight_cones: 1.0e+6, weight_seamless: 1.0e+6,
                    constraint_growth: 1.0, max_round_trip: 0.1, rounds: 2}
 

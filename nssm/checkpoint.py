@@ -1,4 +1,4 @@
-"""Reading the training checkpoints of overfit and distill-map safely.
+"""Writing and reading the training checkpoints of overfit and distill-map (refine-map's too) safely.
 
 A checkpoint holds tensors and plain Python values only (numpy arrays are stored as tensors, a
 numpy generator's state is a dict of str and int), so it is read with ``torch.load(weights_only=True)``:
@@ -9,9 +9,21 @@ checked by the caller.
 
 from __future__ import annotations
 
+import os
 import pickle
 
 from nssm.errors import NssmError
+
+
+def save_checkpoint(path, state: dict) -> None:
+    """``state`` written to ``path`` atomically (a reader sees the old file or the new one, never half), its
+    folder made first: a stage run by hand may write its checkpoint before anything else in a new folder."""
+    import torch
+
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    tmp = f"{path}.tmp{os.getpid()}"
+    torch.save(state, tmp)
+    os.replace(tmp, path)
 
 
 def load_checkpoint(path, error: type[NssmError] = NssmError) -> dict:

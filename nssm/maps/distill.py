@@ -40,6 +40,7 @@ import torch
 from torch import nn
 
 from nssm.accel import to_cpu
+from nssm.checkpoint import save_checkpoint
 from nssm.progress import tick as progress_tick
 from nssm.errors import NssmError
 from nssm.geometry.surface import PLSurface, TriangleLocator
@@ -460,13 +461,6 @@ def _constraint_scale(params: DistillParams, it: int) -> float:
     return params.constraint_growth ** (it / max(params.iterations - 1, 1) - 1.0)
 
 
-def _save_checkpoint(path, state: dict):
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)  # a stage run by hand into a new folder
-    tmp = f"{path}.tmp{os.getpid()}"
-    torch.save(state, tmp)
-    os.replace(tmp, path)  # atomic on POSIX: a reader sees the old or the new file, never half
-
-
 def match_errors(model, surf_b, p2d: torch.Tensor, q3d: torch.Tensor, chunk: int = 65536) -> np.ndarray:
     """Euclidean 3D error ``(k,) float64`` of every match under the current map (NaN -> inf)."""
     out = []
@@ -641,11 +635,11 @@ def distill(
             curves[name].append(float(value.detach()))
         curves["total"].append(float(total.detach()))
         if checkpoint_path is not None and params.checkpoint_every and (it + 1) % params.checkpoint_every == 0:
-            _save_checkpoint(checkpoint_path, state(it + 1))
+            save_checkpoint(checkpoint_path, state(it + 1))
         progress_tick("distill", it + 1, end)
     done = max(it + 1, start) if end > start else start
     if checkpoint_path is not None:
-        _save_checkpoint(checkpoint_path, state(done))
+        save_checkpoint(checkpoint_path, state(done))
     model.cpu()  # maps are read off on the CPU, whatever the loop ran on
     place_surfaces("cpu")
     return DistillResult(

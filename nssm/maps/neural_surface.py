@@ -35,7 +35,7 @@ from torch import nn
 
 from nssm.accel import to_cpu
 from nssm.progress import tick as progress_tick
-from nssm.checkpoint import load_checkpoint
+from nssm.checkpoint import load_checkpoint, save_checkpoint
 from nssm.errors import NssmError
 from nssm.geometry.triangles import barycentric_interpolate, face_areas, face_normals
 
@@ -208,12 +208,6 @@ def seam_pairs(n: int, generator: torch.Generator):
     return p, q
 
 
-def _save(path, state):
-    tmp = f"{path}.tmp{os.getpid()}"
-    torch.save(state, tmp)
-    os.replace(tmp, path)
-
-
 def validation_error(model: NeuralSurface, uv: torch.Tensor, xyz: torch.Tensor) -> float:
     """Mean distance of ``f(uv)`` to its exact piecewise-linear image, in units of sqrt(area)."""
     with torch.no_grad():
@@ -303,13 +297,13 @@ def overfit(
                 log.info("overfit: validation error %.5f <= %.5f at iteration %d: stopping", checks[-1],
                          params.early_stop_error, it + 1)
         if checkpoint_path is not None and (stopped or (params.checkpoint_every and (it + 1) % params.checkpoint_every == 0)):
-            _save(checkpoint_path, state(it + 1))
+            save_checkpoint(checkpoint_path, state(it + 1))
         progress_tick("overfit", params.iterations if stopped else it + 1, params.iterations)
         if stopped:
             break
     done = len(curves["total"])
     if checkpoint_path is not None:
-        _save(checkpoint_path, state(done))
+        save_checkpoint(checkpoint_path, state(done))
     model.cpu()
     return OverfitResult(model=model, config=config, params=params, seed=seed, iterations=done, stopped_early=stopped,
                          losses={**{k: np.asarray(v, np.float64) for k, v in curves.items()},

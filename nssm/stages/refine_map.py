@@ -117,9 +117,9 @@ def refine_distill_params(params: dict, distill_params: dict, warm_start: bool):
 
 @dataclasses.dataclass
 class KeptMaps:
-    """The maps refine-map would store if it stopped now: distill-map's (``round`` 0) or those of the last
-    refined round that passed the final check, with what a further round starts from: B's layout h maps onto
-    (``cut_b``, ``cones_b``), h's configuration and weights, and the surfaces h was fitted against."""
+    """The maps of the last refined round that passed the final check (``round``, from 1), with what a further
+    round starts from: B's layout h maps onto (``cut_b``, ``cones_b``), h's configuration and weights, and the
+    surfaces h was fitted against."""
 
     round: int
     arrays: dict  # DENSE_MAP_KEYS, mapped_uv_a, h_weights (and the loss curves, for a refined round)
@@ -165,12 +165,17 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
               "distill": distill_path, "matches": inputs["matches"], **({"surface_b": surface_b_path} if surface_b_path else {}), **features}
     # distill-map's maps untangled the same way: extracted at most once, where a fold needs them or they are kept
     distill_own = functools.cache(lambda: distilled_maps(d, cut_a_path, cut_b_path, params["untangle"]))
+    # read once, where a round first needs them
+    cut_sides = functools.cache(lambda: (read_cut_side(cut_a_path), read_cut_side(cut_b_path)))
+    fuzzy_matches = functools.cache(lambda: read_artifact(inputs["matches"], "lift-matches",
+                                                          fields=["src_face", "src_bary", "tgt_face", "tgt_bary"]))
     dparams = d.params
     checkpoint = ctx.checkpoint_path(out)
     checkpoints = []
     device = torch_device(ctx.device)
     guide = {k: d[k] for k in DENSE_MAP_KEYS}  # the maps a round's ZoomOut starts from
     kept = None  # KeptMaps of the last refined round that passed (None: distill-map's, extracted when needed)
+    guide_disagreement = None  # the guide's distance from the fuzzy matches: a passed round's is the next one's
     arrays, attrs, verdicts = {}, {}, []
     iterations, train_seconds, n_rounds = 0, 0.0, 0
     for round_no in range(1, params["rounds"] + 1):
@@ -192,8 +197,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         if not refined:
             verdicts.append("nothing refined")
             break
-        cut_a, art_a = read_cut_side(cut_a_path)
-        cut_b, art_b = read_cut_side(cut_b_path)
+        (cut_a, art_a), (cut_b, art_b) = cut_sides()
         if kept is None:
             cones_b = np.asarray(json.loads(art_b.attrs["cones"]), np.int64)
             surfaces = None
@@ -237,10 +241,11 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         attrs.update(device=device_name(device), n_refined_matches=int(len(matches["src_face"])))
         if not params["final_check"]:
             verdicts.append("off")
-            kept, guide = candidate, refined_arrays
+            kept, guide, guide_disagreement = candidate, refined_arrays, None
             continue
-        m = read_artifact(inputs["matches"], "lift-matches", fields=["src_face", "src_bary", "tgt_face", "tgt_bary"])
-        before, after = (match_disagreement(VA, FA, VB, FB, maps, m) for maps in (guide, refined_arrays))
+        if guide_disagreement is None:
+            guide_disagreement = match_disagreement(VA, FA, VB, FB, guide, fuzzy_matches())
+        before, after = guide_disagreement, match_disagreement(VA, FA, VB, FB, refined_arrays, fuzzy_matches())
         attrs.update(match_disagreement_distill=before, match_disagreement_refined=after)
         fits = match_fits(VA, FA, VB, FB, refined_arrays, {tag: ref[f"vertex_{tag}"] for tag in ("ab", "ba")})
         attrs.update(match_fit_ab=fits["ab"], match_fit_ba=fits["ba"], n_flipped_refined=stats["n_flipped"])
@@ -256,7 +261,7 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
             verdicts.append(f"rejected: {why}; {_whose(kept)} maps kept")
             break
         verdicts.append("passed")
-        kept, guide = candidate, refined_arrays
+        kept, guide, guide_disagreement = candidate, refined_arrays, after
     last = verdicts[-1]
     if kept is None:
         maps, stats, cones_b = distill_own()

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from nssm.checkpoint import load_checkpoint
+from nssm.checkpoint import load_checkpoint, save_checkpoint
 from nssm.errors import NssmError
 
 
@@ -44,3 +44,13 @@ def test_numpy_arrays_and_damaged_files_are_refused_plain_values_read(tmp_path):
     (tmp_path / "cut.ckpt").write_bytes(data[: len(data) // 2])
     with pytest.raises(NssmError, match="cannot be read"):
         load_checkpoint(tmp_path / "cut.ckpt")
+
+
+def test_a_checkpoint_is_written_into_a_folder_that_does_not_exist_yet_and_replaced_whole(tmp_path):
+    """A stage run by hand writes its first checkpoint before its artifact, so its folder may be new."""
+    path = tmp_path / "new" / "pair" / "distill-map.h5.checkpoint"
+    save_checkpoint(path, {"iteration": 1, "weights": torch.zeros(2)})
+    save_checkpoint(path, {"iteration": 2, "weights": torch.ones(2)})
+    ck = load_checkpoint(path)
+    assert ck["iteration"] == 2 and torch.equal(ck["weights"], torch.ones(2))
+    assert sorted(p.name for p in path.parent.iterdir()) == [path.name]  # no temporary left beside it

@@ -176,7 +176,8 @@ def _isotropic_remesh(V, F, edge_length: float, iterations: int) -> tuple[np.nda
 def _one_meshlab_thread(pymeshlab):
     """MeshLab's meshing filters run OpenMP loops (pymeshlab's own libgomp): one thread, so the shipped pair is
     made again exactly (a full test run under load once made 2484 vertices for A instead of 2506, not
-    reproduced in 17 reruns; one thread reproduces the shipped files)."""
+    reproduced in 17 reruns; one thread reproduces the shipped files). A later full run made 2484 again with
+    this pin, inside the test process; fresh processes never have, so the regeneration test runs make_toy.py."""
     import ctypes
 
     try:

@@ -1,6 +1,9 @@
 """The shipped toy pair (data/toy) is a clean genus-0 pair with a valid, accurate dense ground truth,
 regenerates (to 1e-9), and is asymmetric enough that a left/right flipped map is clearly wrong."""
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -147,8 +150,15 @@ def _parse_gt(path):
 def test_regeneration_matches_the_stored_files(tmp_path):
     """The generator still makes the shipped pair: same header lines, counts, faces and ground-truth face
     ids exactly; coordinates and barycentrics to 1e-9 (the last bits of floating-point output differ
-    between machines and BLAS builds, so a byte comparison is not portable)."""
-    toy.write_toy_pair(toy.make_toy_pair(), tmp_path)
+    between machines and BLAS builds, so a byte comparison is not portable).
+
+    It runs the shipped command, data/toy/make_toy.py, in a fresh process, as the files were made: inside the
+    long test process the same generator twice made creature_A with 2484 vertices instead of 2506 (two full
+    `make test` runs of fresh clones), and a fresh process has never differed (49 runs, idle and with six busy
+    loops on two cores). The cause was not found; see _one_meshlab_thread."""
+    done = subprocess.run([sys.executable, str(TOY / "make_toy.py"), "--out", str(tmp_path)],
+                          capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(TOY.parents[1])})
+    assert done.returncode == 0, done.stderr
     assert (tmp_path / "pairs.txt").read_bytes() == (TOY / "pairs.txt").read_bytes()
     for name in FILES[:2]:
         head, V, F = _parse_off(tmp_path / name)

@@ -65,8 +65,12 @@ datasets:
       # keep distill-map's maps; bench/results/quality_tosca_noniso_rounds2.md); 24 rows 0.081 -> 0.079 (16 tune
       # 0.080 -> 0.077, 8 held out 0.082 -> 0.081; 11 better, 4 worse), for a second refine-map round's time
       # (quality_tosca_noniso_rounds2_24rows.md)
+      # ... and a first round that fails runs again with the guide at 30: the tune rows 52, 64, 90 whose first round
+      # fails the final check 0.154 / 0.137 / 0.116 -> 0.068 / 0.076 / 0.061 (3: 0.103 mean, 10: 0.083, 30: 0.068,
+      # 100: 0.073; bench/results/refine_fallback_guide_tosca_noniso.md); a guide of 3 everywhere lost on rows that
+      # pass (0.063 -> 0.070 on rows 0, 30, 46, 66, refine_guide_weight_tosca_noniso.md)
       refine_map: {iterations: 2000, weight_matches: 1.0e+4, weight_cones: 1.0e+6, weight_seamless: 1.0e+6,
-                   constraint_growth: 1.0, max_round_trip: 0.1, rounds: 2}
+                   constraint_growth: 1.0, max_round_trip: 0.1, rounds: 2, fallback_guide_weight: 30.0}
 
 intake:
   merge_tolerance: 1.0e-10
@@ -228,6 +232,7 @@ refine_map:
   outlier_fraction: 0.0
   max_round_trip: 0.0         # > 0: refined correspondences whose round trip misses by more are not distilled from
   rounds: 1                   # > 1: refine again from the last round's maps while each round passes the final check
+  fallback_guide_weight: 0.0  # > 0: a first round that fails runs once more with guide_weight this
   seed: 0
 
 evaluate:

@@ -4,7 +4,9 @@ out again with its cones at the refined images of A's (``relayout_b``), and h di
 layout with the accepted refined correspondences as matches (or, with ``relayout_b`` false, from
 distill-map's weights on cut-slim's layout), so the final dense maps A -> B and B -> A are seamless again.
 With ``rounds`` above 1 the same is done again from the last round's maps while each round passes the final
-check (a round that fails it leaves the previous round's maps, or distill-map's). Checkpoints beside the output.
+check (a round that fails it leaves the previous round's maps, or distill-map's). A first round that refines
+nothing or fails the final check can run once more with ZoomOut held closer to distill-map's maps
+(``fallback_guide_weight``). Checkpoints beside the output.
 """
 
 from __future__ import annotations
@@ -55,7 +57,11 @@ LAYOUTS = (
                     "verdict that decided the maps kept (round_checks_json: every round's)"),
             ("rounds", "refinement rounds run (refine_map.rounds; fewer where a round refined nothing or failed the final check)"),
             ("rounds_refined", "the round whose maps were kept (0: distill-map's)"),
-            ("round_checks_json", "each round's final check verdict, in order"),
+            ("round_checks_json", "each round's final check verdict, in order (round 1's second try where it ran again)"),
+            ("first_try", "where round 1 refined nothing or failed the final check and was run again with the guide at "
+                          "refine_map.fallback_guide_weight: the first try's verdict; empty otherwise"),
+            ("guide_weight_used", "the guide weight of the rounds whose maps and checks are reported (refine_map.guide_weight, "
+                                  "or fallback_guide_weight where round 1 ran again)"),
             ("match_disagreement_distill", "median 3D distance of the maps the last round started from (distill-map's in "
                                            "round 1) from the fuzzy matches, / sqrt(area) "
                                            "(nssm.maps.refine.match_disagreement; absent when nothing was refined)"),
@@ -81,7 +87,7 @@ LAYOUTS = (
             *MAP_STAT_ATTRS,
             ("relayout_b", "B was cut and laid out again with its cones at the refined images of A's, h distilled afresh"),
             ("relayout_reason", "what was done about B's layout, and why"),
-            ("iterations", "iterations of the second distillation, summed over the rounds (0 when nothing was distilled; "
+            ("iterations", "iterations of the second distillation, summed over the rounds and tries (0 when nothing was distilled; "
                            "kept where the final check undid it, as the time was spent)"),
             ("train_seconds", "seconds of its training loops, summed likewise (0 when nothing was distilled)"),
             ("device", "where its training loop ran: cpu or cuda:N (the config key device); none when nothing "
@@ -178,10 +184,16 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     guide_disagreement = None  # the guide's distance from the fuzzy matches: a passed round's is the next one's
     arrays, attrs, verdicts = {}, {}, []
     iterations, train_seconds, n_rounds = 0, 0.0, 0
-    for round_no in range(1, params["rounds"] + 1):
+    zoomout_params = refine_params(params)
+    # a first round that refines nothing or fails the final check is run once more with a stronger guide
+    fallback_weight = float(params["fallback_guide_weight"])
+    first_try = None  # the first try's verdict, where round 1 was run again
+    round_no = 0
+    while round_no < params["rounds"]:
+        round_no += 1
         n_rounds = round_no
         ref = refine_dense_maps(VA, FA, VB, FB, (guide["map_ab_face"], guide["map_ab_bary"]),
-                                (guide["map_ba_face"], guide["map_ba_bary"]), refine_params(params), landmarks)
+                                (guide["map_ba_face"], guide["map_ba_bary"]), zoomout_params, landmarks)
         accepted = (bool(ref["accepted_ab"]), bool(ref["accepted_ba"]))
         refined = directions_pass(*accepted, params["require_both_directions"])
         if any(accepted) and not refined:
@@ -196,6 +208,9 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         attrs["landmark_columns_json"] = landmark_names_json(columns)
         if not refined:
             verdicts.append("nothing refined")
+            if retry_first_round(round_no, first_try, fallback_weight):
+                first_try, round_no, zoomout_params = verdicts.pop(), 0, stronger_guide(zoomout_params, fallback_weight)
+                continue
             break
         (cut_a, art_a), (cut_b, art_b) = cut_sides()
         if kept is None:
@@ -229,7 +244,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         else:
             config, start = base_config, base_weights
         dp = refine_distill_params(params, dparams, warm_start=start is not None)
-        round_checkpoint = checkpoint if round_no == 1 else checkpoint.with_name(f"{out.name}.round{round_no}.checkpoint")
+        round_checkpoint = (checkpoint if round_no == 1 and first_try is None else
+                            checkpoint.with_name(f"{out.name}.round{round_no}{'-retry' if round_no == 1 else ''}.checkpoint"))
         checkpoints.append(round_checkpoint)
         result = distill(cut_a, cut_b, matches, dp, seed=params["seed"], checkpoint_path=round_checkpoint,
                          model_config=config, surfaces=surfaces, initial_weights=start, device=device)
@@ -259,6 +275,9 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
         if why:
             log.warning("refine-map: round %d: %s; keeping %s maps", round_no, why, _whose(kept))
             verdicts.append(f"rejected: {why}; {_whose(kept)} maps kept")
+            if retry_first_round(round_no, first_try, fallback_weight):
+                first_try, round_no, zoomout_params = verdicts.pop(), 0, stronger_guide(zoomout_params, fallback_weight)
+                continue
             break
         verdicts.append("passed")
         kept, guide, guide_disagreement = candidate, refined_arrays, after
@@ -283,7 +302,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     attrs["final_check"] = decisive if params["final_check"] else "off"
     refined = kept is not None
     attrs.update(refined=refined, relayout_b=refined and kept.relaid, relayout_reason=relayout_reason,
-                 rounds=n_rounds, rounds_refined=kept.round if refined else 0, round_checks_json=json.dumps(verdicts))
+                 rounds=n_rounds, rounds_refined=kept.round if refined else 0, round_checks_json=json.dumps(verdicts),
+                 guide_weight_used=float(zoomout_params.guide_weight), first_try=first_try or "")
     arrays["cones_b"] = cones_b
     attrs["h_config_json"] = json.dumps(kept.config.__dict__) if refined else d.attrs["h_config_json"]
     write_artifact(out, "refine-map", arrays, params=params, seed=params["seed"], inputs=inputs, attrs=attrs,
@@ -293,6 +313,16 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     log.info("refine-map: %s (A->B %s; B->A %s); flipped %d, overlap %d", f"round {kept.round}'s maps" if refined else "kept distill-map's maps",
              ref["reason_ab"], ref["reason_ba"], stats["n_flipped"], stats["n_overlap"])
     return attrs
+
+
+def retry_first_round(round_no: int, first_try, fallback_weight: float) -> bool:
+    """Whether a first round that failed is run once more, at refine_map.fallback_guide_weight (> 0)."""
+    return round_no == 1 and first_try is None and fallback_weight > 0
+
+
+def stronger_guide(zoomout_params, fallback_weight: float):
+    log.info("refine-map: round 1 again with the guide at %g (refine_map.fallback_guide_weight)", fallback_weight)
+    return dataclasses.replace(zoomout_params, guide_weight=fallback_weight)
 
 
 def _whose(kept) -> str:

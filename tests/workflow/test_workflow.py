@@ -427,6 +427,7 @@ def check_further_rounds(pair, workdir, out_dir):
         refine_map.run(inputs, out_dir / f"refine-map-{rounds}.h5", params, Context())
         runs[rounds] = read_artifact(out_dir / f"refine-map-{rounds}.h5", "refine-map")
     one, two = runs[1], runs[2]
+    check_first_round_fallback(stored, inputs, out_dir, one)
     assert one.attrs["rounds"] == 1 and json.loads(one.attrs["round_checks_json"]) == [one.attrs["final_check"]]
     checks = json.loads(two.attrs["round_checks_json"])
     assert checks[0] == one.attrs["final_check"] and len(checks) == two.attrs["rounds"]
@@ -444,6 +445,24 @@ def check_further_rounds(pair, workdir, out_dir):
     else:
         assert two.attrs["rounds_refined"] == 1 and same and two.attrs["refined"]
         assert checks[1] == "nothing refined" or checks[1].endswith("; round 1's maps kept")
+
+
+def check_first_round_fallback(stored, inputs, out_dir, one):
+    """refine_map.fallback_guide_weight: a first round that fails runs once more with the stronger guide (forced
+    here by a fit no map meets, so both tries fail and distill-map's maps stay); without it nothing runs again."""
+    from nssm.cli import Context
+    from nssm.stages import refine_map
+
+    assert one.attrs["first_try"] == "" and one.attrs["guide_weight_used"] == stored.params["guide_weight"]
+    params = {**stored.params, "iterations": 100, "rounds": 2, "fallback_guide_weight": 3.0, "final_check_max_fit": 0.0}
+    refine_map.run(inputs, out_dir / "refine-map-fallback.h5", params, Context())
+    again = read_artifact(out_dir / "refine-map-fallback.h5", "refine-map")
+    first, checks = again.attrs["first_try"], json.loads(again.attrs["round_checks_json"])
+    assert first.startswith("rejected: ") or first == "nothing refined", first
+    assert len(checks) == 1 and (checks[0].startswith("rejected: ") or checks[0] == "nothing refined"), checks
+    assert again.attrs["guide_weight_used"] == 3.0 and again.attrs["rounds"] == 1 and not again.attrs["refined"]
+    assert again.attrs["iterations"] == 100 * sum(c != "nothing refined" for c in (first, checks[0]))
+    assert not list(out_dir.glob("*checkpoint*")), "both tries' checkpoints removed"
 
 
 def identity_h_accuracy(toy, pair) -> float:

@@ -1137,6 +1137,14 @@ properties:
           maps instead of distill-map's), lays B out again and distils h afresh, and is checked by the final
           check against the round before; a round that fails it, or refines nothing, ends the rounds and
           leaves the last passed round's maps. Each round costs about as much as the first.
+      fallback_guide_weight:
+        type: number
+        minimum: 0
+        default: 0.0
+        description: >
+          > 0: a first round whose ZoomOut is rejected in a direction or whose maps fail the final check is run
+          once more with guide_weight set to this (ZoomOut's fit held closer to distill-map's maps), checked
+          the same way; later rounds keep it. 0: no second try. The second try costs about a round.
       seed:
         type: integer
         default: 0

@@ -71,6 +71,19 @@ def test_overrides_apply_per_dataset_and_are_validated():
         cfg.validate_config(bad)
 
 
+def test_a_short_distillation_without_refinement_is_warned_about():
+    config = cfg.validate_config(repo_config())
+    assert cfg.config_warnings(config) == []  # the toy run: refine-map on
+    config["run"] = "faust_r,tosca_noniso"
+    config["refine_map"]["enabled"] = False
+    warnings = cfg.config_warnings(config)
+    # FAUST runs the default's short distillation; TOSCA's override keeps the standalone 2000 iterations
+    assert len(warnings) == 1 and warnings[0].startswith("dataset 'faust_r': refine_map.enabled is false"), warnings
+    assert f"set it to {cfg.STANDALONE_DISTILL_ITERATIONS}" in warnings[0]
+    config["distill_map"]["iterations"] = cfg.STANDALONE_DISTILL_ITERATIONS
+    assert cfg.config_warnings(config) == []
+
+
 @pytest.mark.parametrize("section", ["intake", "render_views", "vit_features", "cut_slim", "overfit", "distill_map"])
 def test_flags_round_trip_through_the_stage_parser(section):
     params = cfg.section_defaults(section)

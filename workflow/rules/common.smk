@@ -16,7 +16,7 @@ from snakemake.jobs import GroupJob as _SnakemakeGroupJob, Job as _SnakemakeJob
 from nssm import catalog
 from nssm.artifact import damage, file_sha256, remove_stale_temporaries
 from nssm.baselines.bim import bim_maps_path, dataset_baselines, stored_result_baselines
-from nssm.config import run_datasets, stage_params, to_flags, validate_config
+from nssm.config import config_warnings, run_datasets, stage_params, to_flags, validate_config
 from nssm.data.datasets import adapter, orientation_references, read_pairs
 from nssm.errors import NssmError
 from nssm.provenance import code_fingerprint
@@ -29,6 +29,8 @@ except NssmError as _exc:
     raise WorkflowError(str(_exc))
 config.clear()
 config.update(_resolved)
+for _warning in config_warnings(config):
+    print(f"warning: {_warning}", file=sys.stderr)
 # The device reaches the stages through the environment, not their command line: Snakemake reruns a job whose
 # shell command changed (the code trigger), and the device changes results only in the last bits (nssm.accel).
 os.environ.update(NSSM_DEVICE=config["device"])

@@ -751,10 +751,13 @@ properties:
       iterations:
         type: integer
         minimum: 1
-        default: 2000
+        default: 500
         description: >
-          Optimisation iterations (upstream 50k on a GPU). On FAUST tr_reg_000 -> tr_reg_001 Acc goes
-          0.102 (h = identity) -> 0.094 (1000) -> 0.078 (2000); about 15 iterations/s on 2 idle cores.
+          Optimisation iterations (upstream 50k on a GPU). Where refine-map passes its checks its map replaces this
+          one, which then only guides ZoomOut: on FAUST's tune rows 0, 2, 4, 6 distill-map's own map goes 0.069
+          (2000) -> 0.078 (1000) -> 0.083 (500) and the final map 0.0201 -> 0.0198 -> 0.0202, for 60 -> 32 -> 16 s
+          (bench/results/distill_iterations_faust_r.md). Where refine-map keeps this map, fewer iterations cost
+          accuracy: TOSCA and SHREC'07, whose refinements fail more often, keep 2000 (their overrides).
       lr:
         type: number
         exclusiveMinimum: 0
@@ -824,8 +827,8 @@ properties:
       outlier_every:
         type: integer
         minimum: 1
-        default: 400
-        description: Iterations between outlier steps (upstream 10k of 50k).
+        default: 100
+        description: Iterations between outlier steps (upstream 10k of 50k; four steps in the default 500 iterations, as 400 gave in 2000).
       match_weight_growth:
         type: number
         exclusiveMinimum: 0
@@ -859,7 +862,8 @@ properties:
         default: true
         description: >
           Run refine-map and score its map as nssm (distill-map's as nssm_distill, its ZoomOut vertex map as
-          nssm_zoomout). false: nssm is distill-map's map and the stage is not in the DAG.
+          nssm_zoomout). false: nssm is distill-map's map and the stage is not in the DAG; then give distill-map
+          the 2000 iterations (outlier_every 400) its map was measured at on its own (the workflow warns).
       start:
         type: string
         enum: [guided, our_map]

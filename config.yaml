@@ -51,6 +51,9 @@ datasets:
       # landmark_tau 0.5 swaps a heel or a foot for an elbow or the nose and gave 0.101 (165 flipped triangles) and
       # 0.066 against 0.056 and 0.063 (bench/results/quality_shrec19_rows8-14_landmark_tau.md, _rows8_10_tau03.md)
       cone_selection: {landmark_tau: 0.3}
+      # the default's 500 distill-map iterations guided refine-map worse here: rows 15, 24, 25 0.041 -> 0.042
+      # (25 -> 34 0.052 -> 0.057; 32 -> 29 folds 188 triangles against 116; bench/results/distill_iterations_faust_r.md)
+      distill_map: {iterations: 2000, outlier_every: 400}
   tosca_noniso:
     adapter: tosca_noniso
     root: ../shared/data/tosca_noniso

@@ -757,7 +757,8 @@ properties:
           one, which then only guides ZoomOut: on FAUST's tune rows 0, 2, 4, 6 distill-map's own map goes 0.069
           (2000) -> 0.078 (1000) -> 0.083 (500) and the final map 0.0201 -> 0.0198 -> 0.0202, for 60 -> 32 -> 16 s
           (bench/results/distill_iterations_faust_r.md). Where refine-map keeps this map, fewer iterations cost
-          accuracy: TOSCA and SHREC'07, whose refinements fail more often, keep 2000 (their overrides).
+          accuracy: TOSCA and SHREC'07, whose refinements fail more often, keep 2000 (their overrides), and so does
+          SHREC'19, where 500 guided refine-map worse on its three newest rows (0.041 -> 0.042).
       lr:
         type: number
         exclusiveMinimum: 0

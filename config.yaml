@@ -15,9 +15,6 @@ datasets:
     overrides:
       # the demo: 2000 iterations give 0.019 against 4000's 0.018 on the toy pair, in 100 s less
       refine_map: {iterations: 2000}
-      # the smoke test holds distill-map's own map to beating h = identity: at the default's 500 iterations it
-      # barely leaves it on this pair (Acc 0.0340 against 0.0341), at 2000 it scores 0.029-0.031
-      distill_map: {iterations: 2000, outlier_every: 400}
   mine:
     # One's own meshes, no ground truth: `snakemake --cores 2 maps --config run=mine` exports the map of
     # every pair of mesh files the list names (relative to root; .off/.obj/.ply/.stl).
@@ -28,6 +25,11 @@ datasets:
     adapter: faust_r
     root: ../shared/data/faust_r
     pairs: ../shared/data/faust_r/pairs.txt
+    overrides:
+      # refine-map passes on these pairs and distils afresh, so distill-map's map only guides its ZoomOut: 500
+      # iterations give the same final map as 2000 (tune rows 0, 2, 4, 6: 0.0201 -> 0.0202; held out 1, 3, 5, 7:
+      # 0.0196 -> 0.0195) for 17 s instead of 65-77 s (bench/results/distill_iterations_faust_r.md)
+      distill_map: {iterations: 500, outlier_every: 100}
   shrec07:
     adapter: shrec07
     root: ../shared/data/shrec07
@@ -36,9 +38,6 @@ datasets:
       # orientations vary within classes (../shared/data/README.md, "Orientation"): each shape is turned to
       # stand like the shape it is first paired with (bench/results/up_match_shrec07.md)
       intake: {up_axis: match}
-      # where refine-map keeps distill-map's map (its checks fail on some of these pairs) that map must be good
-      # on its own: the 2000 iterations the tables were measured at, not the default's 500
-      distill_map: {iterations: 2000, outlier_every: 400}
   shrec19:
     adapter: shrec19
     root: ../shared/data/shrec19
@@ -51,9 +50,6 @@ datasets:
       # landmark_tau 0.5 swaps a heel or a foot for an elbow or the nose and gave 0.101 (165 flipped triangles) and
       # 0.066 against 0.056 and 0.063 (bench/results/quality_shrec19_rows8-14_landmark_tau.md, _rows8_10_tau03.md)
       cone_selection: {landmark_tau: 0.3}
-      # the default's 500 distill-map iterations guided refine-map worse here: rows 15, 24, 25 0.041 -> 0.042
-      # (25 -> 34 0.052 -> 0.057; 32 -> 29 folds 188 triangles against 116; bench/results/distill_iterations_faust_r.md)
-      distill_map: {iterations: 2000, outlier_every: 400}
   tosca_noniso:
     adapter: tosca_noniso
     root: ../shared/data/tosca_noniso
@@ -61,9 +57,6 @@ datasets:
     overrides:
       # TOSCA stands along +Z (a standing woman spans 0.25 x 0.26 x 1.0 in x, y, z)
       intake: {up_axis: "+Z"}
-      # refine-map's first round fails on a fifth of these pairs and keeps distill-map's map, and its retry starts
-      # from it with a stronger guide: 2000 iterations, as measured, not the default's 500
-      distill_map: {iterations: 2000, outlier_every: 400}
       # gorilla -> human: ZoomOut's vertex map is far less exact than on FAUST, and fitting it longer fits its
       # errors (tuning pair 8_gorilla_03 -> 8_woman_02: 0.161 after 2000 iterations, 0.212 after 4000), and
       # so does fitting it harder: the default weights gave 0.205 there and 971 flips on row 1
@@ -191,7 +184,7 @@ overfit:
 distill_map:
   surface: neural
   neural_smoothness: h
-  iterations: 500          # refine-map's ZoomOut needs only a rough guide (bench/results/distill_iterations_faust_r.md)
+  iterations: 2000         # FAUST's override: 500 (only a guide where refine-map passes; bench/results/distill_iterations_faust_r.md)
   lr: 1.0e-3
   warmup: 50
   weight_matches: 1.0e+4
@@ -205,7 +198,7 @@ distill_map:
   n_boundary: 128
   n_matches: 128
   outlier_fraction: 0.2
-  outlier_every: 100
+  outlier_every: 400
   match_weight_growth: 1.0
   checkpoint_every: 100
   seed: 0

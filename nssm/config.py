@@ -137,22 +137,19 @@ def stage_params(config: dict, section: str, dataset: str | None = None) -> dict
     return params
 
 
-#: distill-map's iterations at which its map was measured as a final map (refine-map off or rejecting): the
-#: default's fewer iterations only guide refine-map (workflow/schemas/config.schema.yaml, distill_map.iterations)
-STANDALONE_DISTILL_ITERATIONS = 2000
-
-
 def config_warnings(config: dict) -> list[str]:
     """Settings of a resolved config that are valid but likely not what the user wants, one line each."""
+    # distill-map's default iterations are those its map was measured at as a final map; fewer (FAUST's
+    # override) only guide refine-map (workflow/schemas/config.schema.yaml, distill_map.iterations)
+    standalone = section_defaults("distill_map")
     out = []
     for name in run_datasets(config):
-        if name not in config.get("datasets", {}):
-            continue
         iterations = stage_params(config, "distill_map", name)["iterations"]
-        if not stage_params(config, "refine_map", name)["enabled"] and iterations < STANDALONE_DISTILL_ITERATIONS:
+        if not stage_params(config, "refine_map", name)["enabled"] and iterations < standalone["iterations"]:
             out.append(f"dataset '{name}': refine_map.enabled is false, so distill-map's map is the final map, but "
-                       f"distill_map.iterations is {iterations}, a rough guide for refine-map; set it to "
-                       f"{STANDALONE_DISTILL_ITERATIONS} (and distill_map.outlier_every to 400) for a map that stands alone")
+                       f"distill_map.iterations is {iterations}, a rough guide for refine-map; set it to the "
+                       f"default's {standalone['iterations']} (and distill_map.outlier_every to "
+                       f"{standalone['outlier_every']}) for a map that stands alone")
     return out
 
 

@@ -77,10 +77,10 @@ def test_a_short_distillation_without_refinement_is_warned_about():
     config["run"] = "faust_r,tosca_noniso"
     config["refine_map"]["enabled"] = False
     warnings = cfg.config_warnings(config)
-    # FAUST runs the default's short distillation; TOSCA's override keeps the standalone 2000 iterations
+    # FAUST's override runs a short distillation; TOSCA runs the default's standalone 2000 iterations
     assert len(warnings) == 1 and warnings[0].startswith("dataset 'faust_r': refine_map.enabled is false"), warnings
-    assert f"set it to {cfg.STANDALONE_DISTILL_ITERATIONS}" in warnings[0]
-    config["distill_map"]["iterations"] = cfg.STANDALONE_DISTILL_ITERATIONS
+    assert "set it to the default's 2000 (and distill_map.outlier_every to 400)" in warnings[0]
+    config["datasets"]["faust_r"]["overrides"]["distill_map"]["iterations"] = 2000
     assert cfg.config_warnings(config) == []
 
 

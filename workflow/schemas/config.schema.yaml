@@ -751,14 +751,15 @@ properties:
       iterations:
         type: integer
         minimum: 1
-        default: 500
+        default: 2000
         description: >
           Optimisation iterations (upstream 50k on a GPU). Where refine-map passes its checks its map replaces this
           one, which then only guides ZoomOut: on FAUST's tune rows 0, 2, 4, 6 distill-map's own map goes 0.069
           (2000) -> 0.078 (1000) -> 0.083 (500) and the final map 0.0201 -> 0.0198 -> 0.0202, for 60 -> 32 -> 16 s
-          (bench/results/distill_iterations_faust_r.md). Where refine-map keeps this map, fewer iterations cost
-          accuracy: TOSCA and SHREC'07, whose refinements fail more often, keep 2000 (their overrides), and so does
-          SHREC'19, where 500 guided refine-map worse on its three newest rows (0.041 -> 0.042).
+          (bench/results/distill_iterations_faust_r.md), so FAUST's override runs 500 (outlier_every 100). Where
+          refine-map keeps this map (its checks fail more often on TOSCA and SHREC'07, and on one's own meshes
+          nobody has looked), fewer iterations cost accuracy, and on SHREC'19 500 guided refine-map worse on its
+          three newest rows (0.041 -> 0.042): the default stays 2000.
       lr:
         type: number
         exclusiveMinimum: 0
@@ -828,8 +829,8 @@ properties:
       outlier_every:
         type: integer
         minimum: 1
-        default: 100
-        description: Iterations between outlier steps (upstream 10k of 50k; four steps in the default 500 iterations, as 400 gave in 2000).
+        default: 400
+        description: Iterations between outlier steps (upstream 10k of 50k; four steps in the default 2000 iterations, as 100 gives in FAUST's 500).
       match_weight_growth:
         type: number
         exclusiveMinimum: 0

@@ -111,7 +111,7 @@ def refine_distill_params(params: dict, distill_params: dict, warm_start: bool):
 
     return DistillParams(
         iterations=params["iterations"], lr=params["lr"], warmup=0 if warm_start else distill_params["warmup"],
-        n_matches=params["n_matches"], n_domain=distill_params["n_domain"],
+        n_matches=params["n_matches"], n_domain=params["n_domain"] or distill_params["n_domain"],
         n_neighbours=distill_params["n_neighbours"], neighbour_sigma=distill_params["neighbour_sigma"],
         n_boundary=distill_params["n_boundary"], weight_matches=params["weight_matches"],
         weight_fold=distill_params["weight_fold"], weight_cones=params["weight_cones"],

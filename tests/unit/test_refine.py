@@ -365,3 +365,15 @@ def test_round_trip_keeps_the_consistent_correspondences_and_drops_a_collapsed_p
     assert len(matches["src_face"]) == 2 * (n - (len(patch) - 1))
     # 0 turns the filter off
     assert all(k.all() for k in round_trip_keep(V, F, V, F, vertex_ab, identity, max_round_trip=0.0))
+
+
+@pytest.mark.parametrize("n_domain, expected", [(0, 256), (128, 128)])
+def test_the_second_distillation_samples_its_own_domain_count_or_distill_maps(n_domain, expected):
+    from nssm.config import section_defaults
+    from nssm.stages.refine_map import refine_distill_params
+
+    distill_params = {**section_defaults("distill_map"), "n_domain": 256}
+    params = {**section_defaults("refine_map"), "n_domain": n_domain}
+    dp = refine_distill_params(params, distill_params, warm_start=False)
+    assert dp.n_domain == expected
+    assert (dp.n_matches, dp.iterations) == (params["n_matches"], params["iterations"])  # refine-map's own keys

@@ -1025,6 +1025,16 @@ properties:
         minimum: 1
         default: 512
         description: Refined matches per iteration.
+      n_domain:
+        type: integer
+        minimum: 0
+        default: 0
+        description: >
+          Domain samples per iteration of the second distillation (its fold and smoothness terms; 0 = distill-map's
+          distill_map.n_domain, 256). It sets most of an iteration's cost: on FAUST 128 ran the distillation 1.4x
+          faster (refine-map about 130 s instead of 175) for the same maps (tune rows 0, 2, 4, 6: 0.0202 -> 0.0203;
+          held out 1, 3, 5, 7: 0.0195 -> 0.0194; bench/results/refine_n_domain_faust_r.md), so FAUST's override runs
+          128; not measured on the other datasets.
       weight_matches:
         type: number
         exclusiveMinimum: 0

@@ -31,7 +31,7 @@ PAIR_STEPS = ("align", "lift-matches", "cone-selection", "cut-slim-A", "cut-slim
 TARGET_DISTILL_S, TARGET_REFINE_S, TARGET_RSS_MB = 120.0, 180.0, 2048.0
 
 
-def run_pair(dataset: str, row: int, results: Path) -> dict:
+def run_pair(dataset: str, row: int, results: Path, configfile: Path | None = None) -> dict:
     import yaml
 
     from nssm.config import validate_config
@@ -46,7 +46,8 @@ def run_pair(dataset: str, row: int, results: Path) -> dict:
         shutil.rmtree(out)  # a fresh folder: every stage of the pair runs, the shapes' too
     target = out / "pairs" / src / tgt / "refine-map.h5"
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "snakemake", "--cores", "2", "--config", f"run={dataset}",
+    extra = ["--configfile", str(configfile)] if configfile else []
+    proc = subprocess.run([sys.executable, "-m", "snakemake", "--cores", "2", *extra, "--config", f"run={dataset}",
                            f"results={results}", "--", str(target)], cwd=REPO, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
@@ -98,6 +99,8 @@ def main() -> None:
     ap.add_argument("--results", type=Path, required=True, help="a scratch folder (each dataset's part is replaced)")
     ap.add_argument("--load", required=True, help="what else ran on the machine")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--configfile", type=Path, default=None,
+                    help="settings merged over config.yaml (Snakemake's --configfile), recorded in the table")
     args = ap.parse_args()
     if len(args.dataset) != len(args.row):
         ap.error("give one --row per --dataset")
@@ -105,9 +108,11 @@ def main() -> None:
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout.strip()
     lines = ["# Per-pair time and memory budget", "", f"`{command_line()}` at commit {commit}; load: {args.load}.", "",
              "Seconds and peak RSS per job from Snakemake's benchmark files, the pair computed alone from a fresh "
-             "results folder (its shapes' stages included), default configuration.", ""]
+             "results folder (its shapes' stages included), "
+             + (f"config.yaml with `{args.configfile.name}` merged over it: `{args.configfile.read_text().strip()}`."
+                if args.configfile else "default configuration."), ""]
     for dataset, row in zip(args.dataset, args.row):
-        lines += table(run_pair(dataset, row, args.results))
+        lines += table(run_pair(dataset, row, args.results, args.configfile and args.configfile.resolve()))
     publish(lines, args.out)
 
 

@@ -2,10 +2,11 @@
 
 Each case runs, in a fresh process, the map network h (:class:`nssm.maps.distill.MapNet`, the default
 128 x 4 configuration) through the step distill-map repeats: forward with the analytic Jacobian on
-1024 points, a fold-style loss, backward, Adam. Cases: 1 or 2 torch threads, OpenMP's default
-(ACTIVE, spinning) or PASSIVE wait policy, idle or beside a competitor (the same step in another
-process with 2 threads and the default policy, i.e. a second distill-map as Snakemake would start
-with --cores 2, or an older nssm without the PASSIVE default).
+1024 points, a fold-style loss, backward, Adam. Cases: 1 or 2 torch threads; OpenMP's default wait
+policy (libgomp spins a while between parallel regions), PASSIVE (no spinning), or a bounded spin
+(GOMP_SPINCOUNT); idle, beside a competitor (the same step in another process with 2 threads and the
+default policy, i.e. an older nssm without the PASSIVE default), or beside a twin (a second process
+with the same settings: two such jobs from Snakemake's --cores 2, or two workflows on one machine).
 
     python bench/bench_threads.py --out bench/results/threads.md
 
@@ -44,21 +45,30 @@ print(n / (time.perf_counter() - t0))
 """
 
 
-def run_case(threads: int, policy: str | None, seconds: float, competitor: bool) -> float:
-    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
-    env["OMP_NUM_THREADS"] = str(threads)
-    if policy:
-        env["OMP_WAIT_POLICY"] = policy
+POLICIES = {  # name -> the environment a case runs with (besides OMP_NUM_THREADS)
+    "default": {},
+    "PASSIVE": {"OMP_WAIT_POLICY": "PASSIVE"},
+    "GOMP_SPINCOUNT=100000": {"GOMP_SPINCOUNT": "100000"},
+}
+
+
+def _env(threads: int, policy: str) -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
+    return {**env, "OMP_NUM_THREADS": str(threads), **POLICIES[policy]}
+
+
+def run_case(threads: int, policy: str, seconds: float, beside: str) -> float:
+    """it/s of the step; ``beside``: ``idle``, ``competitor`` (2 threads, default policy) or ``twin``."""
     rival = None
-    if competitor:
-        rival_env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
-        rival_env["OMP_NUM_THREADS"] = "2"
-        rival = subprocess.Popen([sys.executable, "-c", STEP.format(repo=str(REPO), threads=2, seconds=seconds + 6)],
-                                 env=rival_env, stdout=subprocess.DEVNULL)
+    if beside != "idle":
+        rival_threads, rival_policy = (2, "default") if beside == "competitor" else (threads, policy)
+        rival = subprocess.Popen(
+            [sys.executable, "-c", STEP.format(repo=str(REPO), threads=rival_threads, seconds=seconds + 6)],
+            env=_env(rival_threads, rival_policy), stdout=subprocess.DEVNULL)
         time.sleep(2.0)
     try:
         out = subprocess.run([sys.executable, "-c", STEP.format(repo=str(REPO), threads=threads, seconds=seconds)],
-                             env=env, capture_output=True, text=True, check=True)
+                             env=_env(threads, policy), capture_output=True, text=True, check=True)
         return float(out.stdout.strip().splitlines()[-1])
     finally:
         if rival is not None:
@@ -73,15 +83,18 @@ def main():
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     rows = []
-    for competitor in (False, True):
-        for threads, policy in ((1, None), (2, None), (2, "PASSIVE"), (1, "PASSIVE")):
-            rate = run_case(threads, policy, args.seconds, competitor)
-            rows.append((competitor, threads, policy or "default (ACTIVE)", rate))
+    for beside in ("idle", "competitor", "twin"):
+        for threads, policy in ((1, "default"), (2, "default"), (2, "PASSIVE"), (1, "PASSIVE"),
+                                (2, "GOMP_SPINCOUNT=100000")):
+            rate = run_case(threads, policy, args.seconds, beside)
+            rows.append((beside, threads, policy, rate))
             print(rows[-1], flush=True)
     lines = ["# Torch threads under contention (distill-map's step)", "",
              f"`{command_line()}`; {os.cpu_count()} cores; load besides the cases: {args.load}.", "",
-             "| beside a 2-thread competitor | torch threads | OMP_WAIT_POLICY | it/s |", "|---|---|---|---|"]
-    lines += [f"| {'yes' if c else 'no'} | {t} | {p} | {r:.1f} |" for c, t, p, r in rows]
+             "Beside: `idle` = nothing else; `competitor` = another process running the same step with 2 threads and",
+             "OpenMP's default policy; `twin` = another process with the case's own settings (a second such job).", "",
+             "| beside | torch threads | OpenMP wait | it/s |", "|---|---|---|---|"]
+    lines += [f"| {b} | {t} | {p} | {r:.1f} |" for b, t, p, r in rows]
     publish(lines, args.out)
 
 

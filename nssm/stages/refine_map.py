@@ -188,9 +188,8 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     # a first round that refines nothing or fails the final check is run once more with a stronger guide
     fallback_weight = float(params["fallback_guide_weight"])
     first_try = None  # the first try's verdict, where round 1 was run again
-    round_no = 0
-    while round_no < params["rounds"]:
-        round_no += 1
+    round_no = 1
+    while round_no <= params["rounds"]:
         n_rounds = round_no
         ref = refine_dense_maps(VA, FA, VB, FB, (guide["map_ab_face"], guide["map_ab_bary"]),
                                 (guide["map_ba_face"], guide["map_ba_bary"]), zoomout_params, landmarks)
@@ -206,81 +205,81 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
                                      "displacement_ba")}
         attrs["zoomout_seconds"] = float(ref["seconds"])
         attrs["landmark_columns_json"] = landmark_names_json(columns)
-        if not refined:
-            verdicts.append("nothing refined")
-            if retry_first_round(round_no, first_try, fallback_weight):
-                first_try, round_no, zoomout_params = verdicts.pop(), 0, stronger_guide(zoomout_params, fallback_weight)
-                continue
-            break
-        (cut_a, art_a), (cut_b, art_b) = cut_sides()
-        if kept is None:
-            cones_b = np.asarray(json.loads(art_b.attrs["cones"]), np.int64)
-            surfaces = None
-            if dparams.get("surface", "pl") == "neural":
-                from nssm.maps.neural_surface import FrozenSurface
-                from nssm.maps.neural_surface import read_surface
+        # a round passes ("passed", or "off" without the final check) or fails with the reason as its verdict
+        failure, passed = (None, "passed") if refined else ("nothing refined", None)
+        if refined:
+            (cut_a, art_a), (cut_b, art_b) = cut_sides()
+            if kept is None:
+                cones_b = np.asarray(json.loads(art_b.attrs["cones"]), np.int64)
+                surfaces = None
+                if dparams.get("surface", "pl") == "neural":
+                    from nssm.maps.neural_surface import FrozenSurface
+                    from nssm.maps.neural_surface import read_surface
 
-                if surface_b_path is None:
-                    raise SurfaceInputError("distill-map used surface: neural: give refine-map the overfit-fB artifact (--surface-b)")
-                surfaces = (None, FrozenSurface(read_surface(surface_b_path, "B")))
-            base_config, base_weights = map_net_config(d), d["h_weights"]
-        else:  # a further round: a warm start continues the kept round's h on its layout of B
-            cut_b, cones_b, surfaces = kept.cut_b, kept.cones_b, kept.surfaces
-            base_config, base_weights = kept.config, kept.arrays["h_weights"]
-        keep = round_trip_keep(VA, FA, VB, FB, ref["vertex_ab"], ref["vertex_ba"], params["max_round_trip"])
-        matches = vertex_matches(ref["vertex_ab"], ref["vertex_ba"], FA, FB, ref["accepted_ab"], ref["accepted_ba"], keep)
-        octaves = params["fourier_octaves"]
-        new_cut_b, new_cones_b, relayout_reason = None, None, "off (refine_map.relayout_b false)"
-        if params["relayout_b"]:
-            new_cut_b, new_cones_b, relayout_reason = relayout_b(VA, FA, VB, FB, art_a, art_b, ref, matches,
-                                                                 params["max_cone_move"])
-        relaid = new_cut_b is not None
-        if relaid:  # a fresh h onto B's new layout, B's piecewise-linear surface (f_B fits the old one)
-            cut_b, cones_b = new_cut_b, new_cones_b
-            config = dataclasses.replace(map_net_config(d), width=params["h_width"])
-            start, surfaces = None, None
-        elif octaves and kept is None:  # a fresh h with Fourier input features: no warm start (another architecture)
-            config, start = MapNetConfig(fourier_octaves=octaves, width=params["h_width"]), None
-        else:
-            config, start = base_config, base_weights
-        dp = refine_distill_params(params, dparams, warm_start=start is not None)
-        round_checkpoint = (checkpoint if round_no == 1 and first_try is None else
-                            checkpoint.with_name(f"{out.name}.round{round_no}{'-retry' if round_no == 1 else ''}.checkpoint"))
-        checkpoints.append(round_checkpoint)
-        result = distill(cut_a, cut_b, matches, dp, seed=params["seed"], checkpoint_path=round_checkpoint,
-                         model_config=config, surfaces=surfaces, initial_weights=start, device=device)
-        iterations, train_seconds = iterations + int(result.iterations), train_seconds + float(result.seconds)
-        refined_arrays, stats = result_arrays(result, cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
-                                              int(art_b["vertex_origin"].max()) + 1, untangle_folds=params["untangle"])
-        candidate = KeptMaps(round_no, refined_arrays, stats, cones_b, cut_b, result.model_config, surfaces, relaid,
-                             relayout_reason)
-        attrs.update(device=device_name(device), n_refined_matches=int(len(matches["src_face"])))
-        if not params["final_check"]:
-            verdicts.append("off")
-            kept, guide, guide_disagreement = candidate, refined_arrays, None
+                    if surface_b_path is None:
+                        raise SurfaceInputError("distill-map used surface: neural: give refine-map the overfit-fB artifact (--surface-b)")
+                    surfaces = (None, FrozenSurface(read_surface(surface_b_path, "B")))
+                base_config, base_weights = map_net_config(d), d["h_weights"]
+            else:  # a further round: a warm start continues the kept round's h on its layout of B
+                cut_b, cones_b, surfaces = kept.cut_b, kept.cones_b, kept.surfaces
+                base_config, base_weights = kept.config, kept.arrays["h_weights"]
+            keep = round_trip_keep(VA, FA, VB, FB, ref["vertex_ab"], ref["vertex_ba"], params["max_round_trip"])
+            matches = vertex_matches(ref["vertex_ab"], ref["vertex_ba"], FA, FB, ref["accepted_ab"], ref["accepted_ba"], keep)
+            octaves = params["fourier_octaves"]
+            new_cut_b, new_cones_b, relayout_reason = None, None, "off (refine_map.relayout_b false)"
+            if params["relayout_b"]:
+                new_cut_b, new_cones_b, relayout_reason = relayout_b(VA, FA, VB, FB, art_a, art_b, ref, matches,
+                                                                     params["max_cone_move"])
+            relaid = new_cut_b is not None
+            if relaid:  # a fresh h onto B's new layout, B's piecewise-linear surface (f_B fits the old one)
+                cut_b, cones_b = new_cut_b, new_cones_b
+                config = dataclasses.replace(map_net_config(d), width=params["h_width"])
+                start, surfaces = None, None
+            elif octaves and kept is None:  # a fresh h with Fourier input features: no warm start (another architecture)
+                config, start = MapNetConfig(fourier_octaves=octaves, width=params["h_width"]), None
+            else:
+                config, start = base_config, base_weights
+            dp = refine_distill_params(params, dparams, warm_start=start is not None)
+            round_checkpoint = (checkpoint if round_no == 1 and first_try is None else
+                                checkpoint.with_name(f"{out.name}.round{round_no}{'-retry' if round_no == 1 else ''}.checkpoint"))
+            checkpoints.append(round_checkpoint)
+            result = distill(cut_a, cut_b, matches, dp, seed=params["seed"], checkpoint_path=round_checkpoint,
+                             model_config=config, surfaces=surfaces, initial_weights=start, device=device)
+            iterations, train_seconds = iterations + int(result.iterations), train_seconds + float(result.seconds)
+            refined_arrays, stats = result_arrays(result, cut_a, cut_b, int(art_a["vertex_origin"].max()) + 1,
+                                                  int(art_b["vertex_origin"].max()) + 1, untangle_folds=params["untangle"])
+            candidate = KeptMaps(round_no, refined_arrays, stats, cones_b, cut_b, result.model_config, surfaces, relaid,
+                                 relayout_reason)
+            attrs.update(device=device_name(device), n_refined_matches=int(len(matches["src_face"])))
+            if not params["final_check"]:
+                passed, after = "off", None
+            else:
+                if guide_disagreement is None:
+                    guide_disagreement = match_disagreement(VA, FA, VB, FB, guide, fuzzy_matches())
+                before, after = guide_disagreement, match_disagreement(VA, FA, VB, FB, refined_arrays, fuzzy_matches())
+                attrs.update(match_disagreement_distill=before, match_disagreement_refined=after)
+                fits = match_fits(VA, FA, VB, FB, refined_arrays, {tag: ref[f"vertex_{tag}"] for tag in ("ab", "ba")})
+                attrs.update(match_fit_ab=fits["ab"], match_fit_ba=fits["ba"], n_flipped_refined=stats["n_flipped"])
+                # the maps this round falls back to: distill-map's (extracted only where a fold needs them) or the last round's
+                kept_flipped = ((lambda: distill_own()[1]["n_flipped"]) if kept is None else (lambda: kept.stats["n_flipped"]))
+                verdict = final_verdict(before, after, fits, {tag: bool(ref[f"accepted_{tag}"]) for tag in ("ab", "ba")},
+                                        stats["n_flipped"], kept_flipped, len(FA), params)
+                if kept is not None or distill_own.cache_info().currsize:
+                    attrs["n_flipped_distill"] = kept_flipped()
+                why = verdict[1] if verdict else None
+                if why:
+                    log.warning("refine-map: round %d: %s; keeping %s maps", round_no, why, _whose(kept))
+                    failure = f"rejected: {why}; {_whose(kept)} maps kept"
+        if failure is None:
+            verdicts.append(passed)
+            kept, guide, guide_disagreement = candidate, refined_arrays, after
+            round_no += 1
             continue
-        if guide_disagreement is None:
-            guide_disagreement = match_disagreement(VA, FA, VB, FB, guide, fuzzy_matches())
-        before, after = guide_disagreement, match_disagreement(VA, FA, VB, FB, refined_arrays, fuzzy_matches())
-        attrs.update(match_disagreement_distill=before, match_disagreement_refined=after)
-        fits = match_fits(VA, FA, VB, FB, refined_arrays, {tag: ref[f"vertex_{tag}"] for tag in ("ab", "ba")})
-        attrs.update(match_fit_ab=fits["ab"], match_fit_ba=fits["ba"], n_flipped_refined=stats["n_flipped"])
-        # the maps this round falls back to: distill-map's (extracted only where a fold needs them) or the last round's
-        kept_flipped = ((lambda: distill_own()[1]["n_flipped"]) if kept is None else (lambda: kept.stats["n_flipped"]))
-        verdict = final_verdict(before, after, fits, {tag: bool(ref[f"accepted_{tag}"]) for tag in ("ab", "ba")},
-                                stats["n_flipped"], kept_flipped, len(FA), params)
-        if kept is not None or distill_own.cache_info().currsize:
-            attrs["n_flipped_distill"] = kept_flipped()
-        why = verdict[1] if verdict else None
-        if why:
-            log.warning("refine-map: round %d: %s; keeping %s maps", round_no, why, _whose(kept))
-            verdicts.append(f"rejected: {why}; {_whose(kept)} maps kept")
-            if retry_first_round(round_no, first_try, fallback_weight):
-                first_try, round_no, zoomout_params = verdicts.pop(), 0, stronger_guide(zoomout_params, fallback_weight)
-                continue
-            break
-        verdicts.append("passed")
-        kept, guide, guide_disagreement = candidate, refined_arrays, after
+        verdicts.append(failure)
+        if retry_first_round(round_no, first_try, fallback_weight):  # round 1 once more, with a stronger guide
+            first_try, zoomout_params = verdicts.pop(), stronger_guide(zoomout_params, fallback_weight)
+            continue
+        break
     last = verdicts[-1]
     if kept is None:
         maps, stats, cones_b = distill_own()

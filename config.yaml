@@ -30,8 +30,6 @@ datasets:
       # iterations give the same final map as 2000 (tune rows 0, 2, 4, 6: 0.0201 -> 0.0202; held out 1, 3, 5, 7:
       # 0.0196 -> 0.0195) for 17 s instead of 65-77 s (bench/results/distill_iterations_faust_r.md)
       distill_map: {iterations: 500, outlier_every: 100}
-      # half the second distillation's domain samples: 1.4x faster, the same maps (bench/results/refine_n_domain_faust_r.md)
-      refine_map: {n_domain: 128}
   shrec07:
     adapter: shrec07
     root: ../shared/data/shrec07
@@ -225,7 +223,7 @@ refine_map:
   iterations: 4000
   lr: 1.0e-3
   n_matches: 512
-  n_domain: 0                 # 0 = distill-map's; FAUST's override: 128
+  n_domain: 128               # half distill-map's 256: 1.25x faster, the same maps (bench/results/refine_n_domain.md)
   weight_matches: 3.0e+5
   weight_cones: 3.0e+7
   weight_seamless: 3.0e+7

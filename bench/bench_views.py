@@ -84,7 +84,7 @@ def main() -> None:
         p.mkdir()
         timed("pair", "align", lambda: align_stage.run({"features_a": a / "features.h5", "features_b": b / "features.h5"},
                                                  p / "align.h5", section_defaults("align"), Context()), p / "align.h5")
-        t_lift = timed("pair", "lift-matches",
+        timed("pair", "lift-matches",
                        lambda: lift_matches.run({"views_a": a / "views.h5", "views_b": b / "views.h5",
                                                   "features_a": a / "features.h5", "features_b": b / "features.h5",
                                                   "intake_a": a / "intake.h5", "intake_b": b / "intake.h5",

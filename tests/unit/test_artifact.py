@@ -16,7 +16,7 @@ from nssm import layout as layouts
 from nssm.artifact import StageClock, read_artifact, write_artifact
 from nssm.errors import ArtifactError
 
-from conftest import REPO, icosphere, intake_arrays
+from conftest import REPO, intake_arrays
 
 
 def write(path, **kwargs):

@@ -358,7 +358,7 @@ def test_vit_features_align_and_lift_through_the_dinov2_backend(exported, tmp_pa
     shapes, the stored backend, and the per-pair PCA foreground rule in lift-matches."""
     import numpy as np
 
-    from nssm.artifact import read_artifact, write_artifact
+    from nssm.artifact import read_artifact
     from nssm.config import section_defaults
     from nssm.cli import Context
     from nssm.stages import align, intake, lift_matches, render_views, vit_features

@@ -223,7 +223,6 @@ def test_identity_pair_stays_identity_and_extracts_identity(sphere):
     maps = extract_maps(MapNet(), side, side, len(V), len(V))  # the exact identity
     for k in ("n_flipped", "n_overlap", "n_unlocated", "n_warped"):
         assert maps[k] == 0, k
-    surf = PLSurface(side.uv, side.faces, side.xyz)
     first = np.arange(len(V))  # cut vertex v < n is a copy of closed vertex v
     for face, bary in ((maps["map_ab_face"], maps["map_ab_bary"]), (maps["map_ba_face"], maps["map_ba_bary"])):
         pos = np.einsum("kj,kjd->kd", bary, side.xyz[side.faces[face]])

@@ -8,7 +8,7 @@ import torch
 import trimesh
 
 from nssm.param.cut import cut_to_square
-from nssm.maps.distill import CutSide, DistillParams, distill, sample_boundary_twins, surface_map_jacobian, MapNet
+from nssm.maps.distill import CutSide, DistillParams, distill, surface_map_jacobian, MapNet
 from nssm.maps.neural_surface import (
     FrozenSurface,
     NeuralSurface,

@@ -30,6 +30,8 @@ datasets:
       # iterations give the same final map as 2000 (tune rows 0, 2, 4, 6: 0.0201 -> 0.0202; held out 1, 3, 5, 7:
       # 0.0196 -> 0.0195) for 17 s instead of 65-77 s (bench/results/distill_iterations_faust_r.md)
       distill_map: {iterations: 500, outlier_every: 100}
+      # half the second distillation's domain samples: 1.25x faster, the same maps (bench/results/refine_n_domain.md)
+      refine_map: {n_domain: 128}
   shrec07:
     adapter: shrec07
     root: ../shared/data/shrec07
@@ -74,8 +76,9 @@ datasets:
       # fails the final check 0.154 / 0.137 / 0.116 -> 0.068 / 0.076 / 0.061 (3: 0.103 mean, 10: 0.083, 30: 0.068,
       # 100: 0.073; bench/results/refine_fallback_guide_tosca_noniso.md); a guide of 3 everywhere lost on rows that
       # pass (0.063 -> 0.070 on rows 0, 30, 46, 66, refine_guide_weight_tosca_noniso.md)
+      # ... and 128 domain samples a distillation iteration: rows 2, 3, 5, 6 0.0562 -> 0.0550 (refine_n_domain.md)
       refine_map: {iterations: 2000, weight_matches: 1.0e+4, weight_cones: 1.0e+6, weight_seamless: 1.0e+6,
-                   constraint_growth: 1.0, max_round_trip: 0.1, rounds: 2, fallback_guide_weight: 30.0}
+                   constraint_growth: 1.0, max_round_trip: 0.1, rounds: 2, fallback_guide_weight: 30.0, n_domain: 128}
 
 intake:
   merge_tolerance: 1.0e-10
@@ -223,7 +226,7 @@ refine_map:
   iterations: 4000
   lr: 1.0e-3
   n_matches: 512
-  n_domain: 128               # half distill-map's 256: 1.25x faster, the same maps (bench/results/refine_n_domain.md)
+  n_domain: 0                 # 0 = distill-map's 256; FAUST and TOSCA: 128 (bench/results/refine_n_domain.md)
   weight_matches: 3.0e+5
   weight_cones: 3.0e+7
   weight_seamless: 3.0e+7

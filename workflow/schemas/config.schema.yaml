@@ -1028,14 +1028,15 @@ properties:
       n_domain:
         type: integer
         minimum: 0
-        default: 128
+        default: 0
         description: >
           Domain samples per iteration of the second distillation (its fold and smoothness terms; 0 = distill-map's
-          distill_map.n_domain, 256, the behaviour before). It sets a quarter to a third of an iteration's cost: 128
-          against 256 ran refine-map 1.25x faster (FAUST row 0: 165 s against 209 s, bench/results/pair_budget_n_domain256.md)
-          for the same maps on FAUST (tune rows 0, 2, 4, 6: 0.0202 -> 0.0203; held out 1, 3, 5, 7: 0.0195 -> 0.0194)
-          and slightly better ones on TOSCA rows 2, 3, 5, 6 (0.0562 -> 0.0550; bench/results/refine_n_domain.md).
-          SHREC'07 and SHREC'19 were measured at 256.
+          distill_map.n_domain, 256). It sets a quarter to a third of an iteration's cost: 128 ran refine-map 1.25x
+          faster (FAUST row 0: 165 s against 209 s, bench/results/pair_budget_n_domain256.md) for the same maps on
+          FAUST (tune rows 0, 2, 4, 6: 0.0202 -> 0.0203; held out 1, 3, 5, 7: 0.0195 -> 0.0194) and slightly better
+          ones on TOSCA rows 2, 3, 5, 6 (0.0562 -> 0.0550), so those two datasets' overrides run 128. On SHREC'19's
+          105k-triangle scan 32 -> 29 it folded h in 1411 triangles (116 at 256), the final check kept distill-map's
+          map and the pair went 0.040 -> 0.059 (bench/results/refine_n_domain.md): the default stays 256.
       weight_matches:
         type: number
         exclusiveMinimum: 0

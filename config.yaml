@@ -234,6 +234,7 @@ refine_map:
   weight_smooth: 0.1
   fourier_octaves: 0
   h_width: 128
+  h_blocks: 4
   relayout_b: true
   max_cone_move: 0.25         # a cone farther than this from B's stays put (a refined map sent an elbow to another limb)
   untangle: true

@@ -121,6 +121,14 @@ def refine_distill_params(params: dict, distill_params: dict, warm_start: bool):
     )
 
 
+def fresh_h_config(params: dict, base_config, fourier_octaves: int | None = None):
+    """The network of a fresh h (B laid out again, or Fourier input features): ``base_config`` (a
+    :class:`MapNetConfig`, distill-map's h) at refine-map's width and depth (``h_width``, ``h_blocks``), with
+    ``fourier_octaves`` where given."""
+    octaves = base_config.fourier_octaves if fourier_octaves is None else fourier_octaves
+    return dataclasses.replace(base_config, width=params["h_width"], n_blocks=params["h_blocks"], fourier_octaves=octaves)
+
+
 @dataclasses.dataclass
 class KeptMaps:
     """The maps of the last refined round that passed the final check (``round``, from 1), with what a further
@@ -233,10 +241,10 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
             relaid = new_cut_b is not None
             if relaid:  # a fresh h onto B's new layout, B's piecewise-linear surface (f_B fits the old one)
                 cut_b, cones_b = new_cut_b, new_cones_b
-                config = dataclasses.replace(map_net_config(d), width=params["h_width"])
+                config = fresh_h_config(params, map_net_config(d))
                 start, surfaces = None, None
             elif octaves and kept is None:  # a fresh h with Fourier input features: no warm start (another architecture)
-                config, start = MapNetConfig(fourier_octaves=octaves, width=params["h_width"]), None
+                config, start = fresh_h_config(params, MapNetConfig(), octaves), None
             else:
                 config, start = base_config, base_weights
             dp = refine_distill_params(params, dparams, warm_start=start is not None)

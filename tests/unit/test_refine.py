@@ -377,3 +377,17 @@ def test_the_second_distillation_samples_its_own_domain_count_or_distill_maps(n_
     dp = refine_distill_params(params, distill_params, warm_start=False)
     assert dp.n_domain == expected
     assert (dp.n_matches, dp.iterations) == (params["n_matches"], params["iterations"])  # refine-map's own keys
+
+
+def test_a_fresh_h_takes_refine_maps_width_and_depth_and_keeps_the_rest():
+    from nssm.config import section_defaults
+    from nssm.maps.distill import MapNetConfig
+    from nssm.stages.refine_map import fresh_h_config
+
+    params = {**section_defaults("refine_map"), "h_width": 96, "h_blocks": 2}
+    base = MapNetConfig(activation="silu")
+    got = fresh_h_config(params, base)
+    assert (got.width, got.n_blocks, got.activation, got.fourier_octaves) == (96, 2, "silu", 0)
+    assert fresh_h_config(params, base, fourier_octaves=4).fourier_octaves == 4
+    defaults = fresh_h_config(section_defaults("refine_map"), MapNetConfig())
+    assert defaults == MapNetConfig()  # the defaults: distill-map's network, unchanged

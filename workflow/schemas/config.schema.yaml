@@ -1095,6 +1095,15 @@ properties:
           hidden layers, distill-map's h has 128). Ignored where h is warm-started from distill-map's weights.
           64 was worse on all six FAUST tuning pairs (Acc 0.0239 against 0.0207) for about a third less
           time (bench/results/refine_h_width_faust_r.md).
+      h_blocks:
+        type: integer
+        minimum: 1
+        default: 4
+        description: >
+          Residual blocks (two width-wide linears each) of the fresh h distilled onto B's new layout (relayout_b,
+          or fourier_octaves > 0; distill-map's h has 4). Ignored where h is warm-started from distill-map's weights.
+          2 was worse on all four FAUST tuning pairs (Acc 0.0226 against 0.0203) for 1.7x less training time
+          (bench/results/refine_h_blocks_faust_r.md).
       relayout_b:
         type: boolean
         default: true

@@ -35,6 +35,7 @@ the baseline uses too, so both sides of the comparison share one implementation.
 
 from __future__ import annotations
 
+import copy
 import logging
 import time
 from dataclasses import dataclass
@@ -112,13 +113,17 @@ def zoomout_from_map(mesh_src, mesh_tgt, pullback: sp.csr_matrix, params: Refine
 
 
 def guided_zoomout(V_src, F_src, V_tgt, F_tgt, pullback: sp.csr_matrix, params: RefineParams,
-                   landmarks: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+                   landmarks: tuple[np.ndarray, np.ndarray] | None = None, spectral: dict | None = None,
+                   sides: tuple[str, str] = ("A", "B")) -> np.ndarray:
     """The ``guided`` start: pyFM's README fit with our map's image coordinates as extra descriptors, then
     its ZoomOut; returns the vertex map src -> tgt ``(n_src,) int64``.
 
     ``landmarks = (on src (n_src,c), on tgt (n_tgt,c))``: the body landmarks' proximity fields shared by the two
     shapes (vit-features' ``vertex_landmark`` columns), added as ``c`` descriptor pairs more, scaled by
-    ``params.landmark_weight``: functions that correspond by meaning, not by isometry."""
+    ``params.landmark_weight``: functions that correspond by meaning, not by isometry.
+
+    ``spectral``: the pair's cache of pyFM meshes with their eigenpairs (see :func:`refine_dense_maps`), read and
+    filled under ``sides`` = (the source's key, the target's)."""
     from pyFM.functional import FunctionalMapping
     from pyFM.mesh import TriMesh
 
@@ -131,9 +136,13 @@ def guided_zoomout(V_src, F_src, V_tgt, F_tgt, pullback: sp.csr_matrix, params: 
     # ZoomOut from the fit's size to params.k_final in the preset's steps (30 -> 100 in 14 steps of 5 is the preset's own)
     zoom = dict(zoom, nit=max(0, (min(params.k_final, k_max) - fit["K"]) // zoom["step"]))
     # pyFM's point-to-point map goes from mesh2 to mesh1: the target is mesh1
-    fm = FunctionalMapping(TriMesh(np.asarray(V_tgt, np.float64), np.asarray(F_tgt, np.int64)),
-                           TriMesh(np.asarray(V_src, np.float64), np.asarray(F_src, np.int64)))
+    cached = {} if spectral is None else spectral
+    src, tgt = (cached[side] if side in cached else TriMesh(np.asarray(V, np.float64), np.asarray(F, np.int64))
+                for side, V, F in zip(sides, (V_src, V_tgt), (F_src, F_tgt)))
+    fm = FunctionalMapping(tgt, src)  # it works on copies of the two meshes
     fm.preprocess(**pre, verbose=False)
+    if spectral is not None:  # the copies now hold their eigenpairs: kept (copied, whatever the fit does to them)
+        spectral[sides[0]], spectral[sides[1]] = copy.deepcopy(fm.mesh2), copy.deepcopy(fm.mesh1)
     coords = np.asarray(V_tgt, np.float64) - np.asarray(V_tgt, np.float64).mean(axis=0)
     fm.add_descriptors(coords, pullback @ coords)  # unit L2 norm per column, as WKS's
     fm.descr1[:, -3:] *= params.guide_weight
@@ -166,13 +175,18 @@ def accept_refinement(inv_old: float, inv_new: float, displacement: float, param
 
 
 def refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams = RefineParams(),
-                      landmarks: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
+                      landmarks: tuple[np.ndarray, np.ndarray] | None = None, spectral: dict | None = None) -> dict:
     """Refine both directions of our map (see the module docstring).
 
     ``map_ab = (face (n_A,) int64, bary (n_A,3))`` on B's faces, ``map_ba`` on A's. Returns a dict:
     ``landmarks = (on A (n_A,c), on B (n_B,c))``: see :func:`guided_zoomout`. ``vertex_ab (n_A,) int64`` / ``vertex_ba (n_B,)``: the refined vertex maps (our map's nearest
     vertex where a direction was rejected); ``accepted_ab`` / ``accepted_ba`` bool and
     ``reason_ab`` / ``reason_ba``; ``inv_*_before/after``, ``displacement_*``, ``seconds``.
+
+    ``spectral``: a dict the caller keeps for the pair (empty at first): the two shapes' pyFM meshes with their
+    Laplace-Beltrami eigenpairs, computed once and reused by the other direction and by further rounds with the
+    same shapes and ``params.area_normalize``. The eigenpairs are the same either way (eigsh starts from a
+    generator seeded afresh at each call, :func:`nssm.baselines.zoomout.seeded_default_rng`), so only time changes.
     """
     from nssm.baselines.zoomout import seeded_default_rng
 
@@ -182,7 +196,7 @@ def refine_dense_maps(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams = Ref
     if params.area_normalize:  # the checks below are in sqrt(area) units and scale-free, so only ZoomOut changes
         VA, VB = unit_area(VA, FA), unit_area(VB, FB)
     with seeded_default_rng(0):  # scipy's eigsh starts from an unseeded vector otherwise
-        out = _refine_both(VA, FA, VB, FB, map_ab, map_ba, params, landmarks)
+        out = _refine_both(VA, FA, VB, FB, map_ab, map_ba, params, landmarks, {} if spectral is None else spectral)
     out["seconds"] = time.perf_counter() - t0
     return out
 
@@ -192,7 +206,7 @@ def unit_area(V: np.ndarray, F: np.ndarray) -> np.ndarray:
     return V / np.sqrt(face_areas(V, F).sum())
 
 
-def _refine_both(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams, landmarks=None) -> dict:
+def _refine_both(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams, landmarks=None, spectral=None) -> dict:
     if params.start == "our_map":
         k = max(params.k_final, params.k_init) + params.step
         mesh_a, mesh_b = spectral_mesh(VA, FA, k), spectral_mesh(VB, FB, k)
@@ -210,7 +224,7 @@ def _refine_both(VA, FA, VB, FB, map_ab, map_ba, params: RefineParams, landmarks
             ms, mt = (mesh_a, mesh_b) if tag == "ab" else (mesh_b, mesh_a)
             vmap = zoomout_from_map(ms, mt, pull, params)
         else:
-            vmap = guided_zoomout(Vs, Fs, Vt, Ft, pull, params, land)
+            vmap = guided_zoomout(Vs, Fs, Vt, Ft, pull, params, land, spectral, ("A", "B") if tag == "ab" else ("B", "A"))
         refined = vertex_map_to_dense(vmap, len(Vt), Ft)
         inv_old = inversions(Fs, Vt, Ft, dense).inv
         inv_new = inversions(Fs, Vt, Ft, refined).inv

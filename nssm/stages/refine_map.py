@@ -196,11 +196,12 @@ def run(inputs: dict, out: Path, params: dict, ctx: Context) -> dict:
     # a first round that refines nothing or fails the final check is run once more with a stronger guide
     fallback_weight = float(params["fallback_guide_weight"])
     first_try = None  # the first try's verdict, where round 1 was run again
+    spectral = {}  # both shapes' eigenpairs, computed in the first round and reused by the next
     round_no = 1
     while round_no <= params["rounds"]:
         n_rounds = round_no
         ref = refine_dense_maps(VA, FA, VB, FB, (guide["map_ab_face"], guide["map_ab_bary"]),
-                                (guide["map_ba_face"], guide["map_ba_bary"]), zoomout_params, landmarks)
+                                (guide["map_ba_face"], guide["map_ba_bary"]), zoomout_params, landmarks, spectral)
         accepted = (bool(ref["accepted_ab"]), bool(ref["accepted_ba"]))
         refined = directions_pass(*accepted, params["require_both_directions"])
         if any(accepted) and not refined:

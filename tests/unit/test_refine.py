@@ -391,3 +391,29 @@ def test_a_fresh_h_takes_refine_maps_width_and_depth_and_keeps_the_rest():
     assert fresh_h_config(params, base, fourier_octaves=4).fourier_octaves == 4
     defaults = fresh_h_config(section_defaults("refine_map"), MapNetConfig())
     assert defaults == MapNetConfig()  # the defaults: distill-map's network, unchanged
+
+
+def test_the_pairs_spectral_cache_computes_each_shapes_eigenpairs_once_and_changes_no_map(monkeypatch):
+    from pyFM.mesh import TriMesh
+
+    V, F = ellipsoid(3)
+    VB = V * np.array([1.0, 1.1, 0.9])  # another shape, so A's and B's eigenpairs differ
+    dense = vertex_map_to_dense(_scrambled_identity(V, F, 0.3), len(V), F)
+    params = RefineParams()
+    fresh = refine_dense_maps(V, F, VB, F, dense, dense, params)
+    computed = []
+    original = TriMesh.compute_spectrum
+
+    def counted(self, *args, **kwargs):
+        computed.append(len(self.vertices))
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(TriMesh, "compute_spectrum", counted)
+    spectral = {}
+    first = refine_dense_maps(V, F, VB, F, dense, dense, params, spectral=spectral)
+    again = refine_dense_maps(V, F, VB, F, dense, dense, params, spectral=spectral)  # a further round
+    assert len(computed) == 2 and set(spectral) == {"A", "B"}  # once per shape, for both directions and rounds
+    for out in (first, again):
+        for tag in ("ab", "ba"):
+            assert np.array_equal(out[f"vertex_{tag}"], fresh[f"vertex_{tag}"])
+            assert out[f"displacement_{tag}"] == fresh[f"displacement_{tag}"]

@@ -40,6 +40,14 @@ datasets:
       # orientations vary within classes (../shared/data/README.md, "Orientation"): each shape is turned to
       # stand like the shape it is first paired with (bench/results/up_match_shrec07.md)
       intake: {up_axis: match}
+  shrec07_extra:
+    # within-class pairs of the same 114 meshes beyond BIM's 17 (none of them, no genus > 0 mesh): each class's
+    # meshes 1-2, 3-4 and 5-6 of the six shipped; never used to choose a setting (data/shrec07_extra/README.md)
+    adapter: shrec07
+    root: ../shared/data/shrec07
+    pairs: data/shrec07_extra/pairs.txt
+    overrides:
+      intake: {up_axis: match}
   shrec19:
     adapter: shrec19
     root: ../shared/data/shrec19

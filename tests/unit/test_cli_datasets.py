@@ -132,3 +132,22 @@ def test_console_lines_name_the_job_by_its_output():
     assert _job_label("pair-figures", "/r/toy/pairs/a/b/figures") == "pair-figures a->b"
     assert _job_label("intake", "/r/toy/shapes/s1/intake.h5") == "intake s1"
     assert _job_label("intake", "/tmp/i.h5") == "intake"
+
+
+def test_shrec07_extra_holds_within_class_genus_0_pairs_that_bim_does_not(shared_data):
+    """data/shrec07_extra/pairs.txt: its README's rule (meshes 1-2, 3-4, 5-6 of each class) on the shipped meshes."""
+    import yaml
+
+    entry = yaml.safe_load((REPO / "config.yaml").read_text())["datasets"]["shrec07_extra"]
+    pair_list = read_pairs(REPO / entry["pairs"])
+    refused = {"5", "21", "22", "23", "24", "26", "101", "102", "103", "104", "105", "106", "121", "163"}  # genus > 0
+    bim = {frozenset(p) for p in read_pairs(shared_data / "shrec07" / "pairs.txt")}
+    assert len(pair_list) == 45 and len(set(pair_list)) == 45
+    root = shared_data / "shrec07"
+    for src, tgt in pair_list:
+        a, b = int(src), int(tgt)
+        assert b == a + 1 and a % 2 == 1 and (a - 1) // 20 == (b - 1) // 20, (src, tgt)  # one class, meshes 1-2/3-4/5-6
+        assert not {src, tgt} & refused and frozenset((src, tgt)) not in bim
+        for shape in (src, tgt):
+            assert adapter("shrec07").mesh_path(root, shape).is_file()
+        assert all(gt.is_file() for gt in adapter("shrec07").ground_truth_paths(root, src, tgt))

@@ -30,7 +30,8 @@ TILTED_DEG = 45.0  # a pair beyond this is on its side or upside down: align's y
 
 
 def ground_truth_ids(dataset: str, root: Path, src: str, tgt: str):
-    """Corresponding vertex ids (input numbering) of the pair, from the dataset's ground truth."""
+    """Corresponding vertex ids (input numbering) of the pair, from the ground truth of ``dataset`` (an adapter's
+    name: shrec07_extra reads shrec07's)."""
     from nssm.data import groundtruth as gt
 
     if dataset == "shrec07":
@@ -102,7 +103,7 @@ def main() -> None:
         if any(r is None for pair in got.values() for r in pair):
             rows.append(f"| {row} | {half} | {src} -> {tgt} | refused by intake |" + " |" * (len(rules) + 2))
             continue
-        x_ids, y_ids = ground_truth_ids(args.dataset, entry["root"], src, tgt)
+        x_ids, y_ids = ground_truth_ids(entry["adapter"], entry["root"], src, tgt)
         cells, ref, scores = [], "-", "-"
         for rule in rules:
             a, b = got[rule]
